@@ -61,8 +61,9 @@ def _numeric_friendly(func: F) -> F:
     def wrapper(*args: Any) -> Any:
         if any(_is_symbolic(a) for a in args):
             return func(*args)
-        converted = [ca.DM(np.asarray(a, dtype=float).reshape(-1, 1)) if np.ndim(a) <= 1 else ca.DM(a)
-                     for a in args]
+        converted = [
+            ca.DM(np.asarray(a, dtype=float).reshape(-1, 1)) if np.ndim(a) <= 1 else ca.DM(a) for a in args
+        ]
         out = np.array(func(*converted), dtype=float)
         return out.ravel() if out.shape[1] == 1 else out
 
@@ -246,8 +247,14 @@ def quat_from_rotation_matrix(R: Any) -> np.ndarray:
     i = int(np.argmax(cands))
     if i == 0:
         q0 = 0.5 * np.sqrt(1 + tr)
-        q = np.array([q0, (R[2, 1] - R[1, 2]) / (4 * q0), (R[0, 2] - R[2, 0]) / (4 * q0),
-                      (R[1, 0] - R[0, 1]) / (4 * q0)])
+        q = np.array(
+            [
+                q0,
+                (R[2, 1] - R[1, 2]) / (4 * q0),
+                (R[0, 2] - R[2, 0]) / (4 * q0),
+                (R[1, 0] - R[0, 1]) / (4 * q0),
+            ]
+        )
     else:
         j, k = (i % 3) + 1, ((i + 1) % 3) + 1
         a, b, c = i - 1, j - 1, k - 1
