@@ -4,16 +4,20 @@ import numpy as np
 import pytest
 import scipy.signal as sig
 
-from workbench.excitation import bit_period_samples, prbs_wrench
+from workbench.excitation import EXCITATION_FILTER_ORDER, bit_period_samples, prbs_wrench
 
 
 def test_shape_amplitude_and_start_at_rest(rng):
     w = prbs_wrench(rng, 7000, 500.0, 0.3, 0.004, 15.0)
     assert w.shape == (7000, 6)
     assert np.all(w[0] == 0.0)  # the filter starts at rest
-    # Filtered binary levels: bounded by the level plus the Butterworth overshoot, and they reach most of it.
-    assert np.abs(w[:, :3]).max() <= 0.3 * 1.2
-    assert np.abs(w[:, 3:]).max() <= 0.004 * 1.2
+    # Filtered binary levels: bounded by the level times the l1 norm of the filter's impulse response.
+    sos = sig.butter(EXCITATION_FILTER_ORDER, 15.0, fs=500.0, output="sos")
+    impulse = np.zeros(5000)
+    impulse[0] = 1.0
+    l1 = np.abs(sig.sosfilt(sos, impulse)).sum()
+    assert np.abs(w[:, :3]).max() <= 0.3 * l1
+    assert np.abs(w[:, 3:]).max() <= 0.004 * l1
     assert np.abs(w[:, :3]).max() >= 0.3 * 0.8
     assert np.abs(w[:, 3:]).max() >= 0.004 * 0.8
 

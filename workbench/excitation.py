@@ -46,8 +46,9 @@ def prbs_wrench(
     rate_hz : float
         Sample rate, Hz.
     amplitude_force_N : float
-        Level of the binary force sequences before filtering, N (>= 0). The filtered signal stays
-        within about this bound (the Butterworth step response overshoots by a few percent).
+        Level of the binary force sequences before filtering, N (>= 0). The filtered signal is bounded
+        by the level times the l1 norm of the filter's impulse response (about 1.3 for the 4th-order
+        Butterworth) and typically peaks near 1.2 times the level after a sign change.
     amplitude_torque_Nm : float
         Level of the binary torque sequences before filtering, N m (>= 0).
     cutoff_hz : float
