@@ -53,15 +53,18 @@ def require_keys(
     """Check that ``table`` has every required key and no unknown key."""
     required = list(required)
     allowed = set(required) | set(optional)
+    where = f"[{name}]" if name else "the top level"
+    if not isinstance(table, Mapping):
+        raise ModelFileError(f"{path}: {where} must be a table, got {table!r}")
     missing = [k for k in required if k not in table]
     if missing:
         raise ModelFileError(
-            f"{path}: [{name}] is missing {', '.join(missing)} (expected keys: {', '.join(sorted(allowed))})"
+            f"{path}: {where} is missing {', '.join(missing)} (expected keys: {', '.join(sorted(allowed))})"
         )
     unknown = sorted(set(table) - allowed)
     if unknown:
         raise ModelFileError(
-            f"{path}: [{name}] has unknown key(s) {', '.join(unknown)}"
+            f"{path}: {where} has unknown key(s) {', '.join(unknown)}"
             f" (expected keys: {', '.join(sorted(allowed))})"
         )
 

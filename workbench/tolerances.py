@@ -24,3 +24,34 @@ INERTIA_PD_MIN: Final = 1e-12
 TRIANGLE_SLACK: Final = 1e-12
 #: Small-angle threshold (rad^2) below which exp/log use their Taylor series.
 SMALL_ANGLE_SQ: Final = 1e-10
+
+# -- workbench.lyapunov (appended) ------------------------------------------------------------------------
+#: Default definiteness margin eps of Lyapunov certificates: V >= eps |x|^2, V' <= -eps |x|^2 (units of V
+#: per unit state squared).
+LYAPUNOV_EPSILON: Final = 1e-6
+#: Falsifier: states closer to the equilibrium than this fraction of the sampling radius are not reported.
+FALSIFIER_MIN_RADIUS_REL: Final = 1e-3
+#: Relative width at which the region-of-attraction bisection on rho stops.
+ROA_BISECTION_REL: Final = 1e-3
+#: Tests: relative agreement of an SOS-derived level or matrix with an independent computation.
+SOS_AGREEMENT_REL: Final = 1e-3
+#: Tests: relative agreement of a brute-force (sampling + local optimisation) level with the exact one.
+BRUTE_FORCE_REL: Final = 1e-4
+#: Observers: relative agreement of two symbolic forms evaluated at random points (error-system derivation).
+ERROR_SYSTEM_IDENTITY_REL: Final = 1e-9
+#: Observers: acceptance bound on the steady-state relative error of a constant wrench estimate (issue #4).
+ESTIMATE_STEADY_STATE_REL: Final = 1e-2
+#: Observers: band around the final value that defines the settling time of a step response (2 %).
+SETTLING_BAND_REL: Final = 2e-2
+#: Observers: agreement of an ODE integrator with its reference (RK4/CF4 step vs a fine reference).
+INTEGRATOR_REL: Final = 1e-6
+
+# -- workbench.identification (appended) -------------------------------------------------------------------
+#: Largest condition number of A^T A (parameters scaled to kg, kg L, kg L^2 with L = 0.05 m) accepted as
+#: sufficient excitation; above it identification stops and names the least-excited directions (2.5.2).
+IDENTIFICATION_CONDITION_MAX: Final = 1e8
+#: Smallest eigenvalue of the scaled pseudo-inertia matrix (kg) accepted as positive definite: the margin
+#: of the physical-consistency LMI (Wensing, Kim and Slotine 2017).
+PSEUDO_INERTIA_MIN: Final = 1e-9
+#: Tests: a QR-RLS or LS agreement between two exact implementations on noise-free data (relative).
+IDENTIFICATION_EXACT_REL: Final = 1e-6
