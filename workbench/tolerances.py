@@ -55,3 +55,14 @@ IDENTIFICATION_CONDITION_MAX: Final = 1e8
 PSEUDO_INERTIA_MIN: Final = 1e-9
 #: Tests: a QR-RLS or LS agreement between two exact implementations on noise-free data (relative).
 IDENTIFICATION_EXACT_REL: Final = 1e-6
+#: Number of standard errors a Monte-Carlo estimate may deviate from the exact value (seeded draws).
+MONTE_CARLO_SIGMAS: Final = 5.0
+#: Relative agreement of a configuration's computed mass change with the thesis's calculated change.
+CONFIGURATION_MASS_REL: Final = 0.02
+#: Agreement of a configuration's computed inertia change with the thesis's calculated change, kg m^2
+#: (0.002 g m^2: twice the thesis's printed resolution of 0.001 g m^2; the fitted parts leave <= 0.0012).
+CONFIGURATION_INERTIA_ABS: Final = 2e-6
+#: Largest condition number of a current-to-wrench map accepted as invertible (beyond it: singular).
+ACTUATION_CONDITION_MAX: Final = 1e8
+#: Deviation from unit length accepted in a coil normal read from a file (it is then normalised).
+COIL_NORMAL_NORM: Final = 1e-6
