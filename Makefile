@@ -1,5 +1,6 @@
 # maglev-workbench: every target creates the virtual environment itself when it is missing.
-# Stages write only under build/ (git-ignored).
+# Stages write only under build/ (git-ignored); each is a file target with its real inputs, so a second
+# `make report` with nothing changed does no work and a changed model file reruns only its dependants.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -7,8 +8,18 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 BUILD  := build
 QUICK  ?= 0
+ifeq ($(QUICK),1)
+  QFLAG := --quick
+  B     := $(BUILD)/quick
+else
+  QFLAG :=
+  B     := $(BUILD)
+endif
 
-.PHONY: all venv test test-slow lint bench simulate report clean
+SRC    := $(wildcard workbench/*.py workbench/*/*.py)
+FLOTOR := models/flotor.toml
+
+.PHONY: all venv deps test test-slow lint bench simulate report clean
 
 all: report
 
@@ -19,6 +30,14 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 venv: $(STAMP)
+
+# System tools some checks use (headless Chromium for the report test, cross compiler, valgrind, clang).
+# Needs root and apt; CI calls it. Without them those tests skip with the reason.
+deps:
+	@if command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ]; then \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+	    chromium gcc-arm-none-eabi libnewlib-arm-none-eabi valgrind clang >/dev/null; \
+	else echo "make deps: needs root and apt-get; skipping system tools"; fi
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check workbench tests proofs
@@ -35,13 +54,28 @@ test-slow: $(STAMP)
 bench: $(STAMP)
 	$(PY) -m workbench.bench
 
-$(BUILD)/simulate/pid_hover.npz: models/scenarios/pid_hover.toml $(STAMP) $(wildcard workbench/*.py)
-	$(PY) -m workbench simulate models/scenarios/pid_hover.toml --out $(BUILD)/simulate/pid_hover
+# ---- stages -------------------------------------------------------------------------------------------
 
-simulate: $(BUILD)/simulate/pid_hover.npz
+$(B)/simulate/pid_hover.npz: models/scenarios/pid_hover.toml $(FLOTOR) $(SRC) $(STAMP)
+	$(PY) -m workbench simulate models/scenarios/pid_hover.toml --out $(B)/simulate/pid_hover --no-csv
 
-report: simulate
-	$(PY) -m workbench summary $(BUILD)/simulate/pid_hover.npz
+$(B)/flotor/section.json: $(B)/simulate/pid_hover.npz
+	$(PY) -m workbench.flotor_study $< models/scenarios/pid_hover.toml $(B)/flotor
+
+simulate: $(B)/flotor/section.json
+
+$(B)/bench/section.json: $(SRC) $(STAMP)
+	$(PY) -m workbench.bench simulate --section $(B)/bench
+
+bench-lite: $(B)/bench/section.json
+
+SECTIONS := $(B)/flotor/section.json $(B)/bench/section.json
+
+$(B)/report/report.html: $(SECTIONS) $(SRC)
+	$(PY) -m workbench.report $(B) $(B)/report $(QFLAG)
+	-$(PY) -m workbench.report_render $(B)/report/report.html $(B)/report/screenshot.png
+
+report: $(B)/report/report.html
 
 clean:
 	rm -rf $(BUILD)

@@ -6,6 +6,7 @@ the same process, so they hold on a loaded machine.
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import logging
 import pkgutil
@@ -18,9 +19,16 @@ log = logging.getLogger(__name__)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the benchmarks (optionally only modules whose name contains one of ``argv``)."""
+    """Run the benchmarks (optionally only modules whose name contains one of the given words).
+
+    ``--section DIR`` also writes the figures as a report section (``bench``) into ``DIR``.
+    """
+    p = argparse.ArgumentParser(prog="python -m workbench.bench")
+    p.add_argument("only", nargs="*", help="run only bench modules whose name contains one of these")
+    p.add_argument("--section", help="write a report section into this directory")
+    a = p.parse_args(argv)
     names = sorted(m.name for m in pkgutil.iter_modules(workbench.__path__) if m.name.startswith("bench_"))
-    wanted = argv if argv else None
+    wanted = a.only or None
     rows: list[tuple[str, float, str]] = []
     for name in names:
         if wanted and not any(w in name for w in wanted):
@@ -32,6 +40,31 @@ def main(argv: list[str] | None = None) -> int:
     width = max((len(r[0]) for r in rows), default=10)
     for label, value, unit in rows:
         sys.stdout.write(f"{label:<{width}}  {value:>14.6g}  {unit}\n")
+    if a.section:
+        from workbench.report_section import Block, Section, write_section
+
+        cmd = "python -m workbench.bench " + " ".join(a.only)
+        text = (
+            "Speeds measured on this machine in one process; targets are ratios against baselines run in the "
+            "same process, so they hold on a loaded machine."
+        )
+        write_section(
+            a.section,
+            Section(
+                "bench",
+                "Speed",
+                cmd.strip(),
+                blocks=(
+                    Block("text", text),
+                    Block(
+                        "table",
+                        "Benchmarks",
+                        ("figure", "value", "unit"),
+                        tuple((lbl, f"{v:.4g}", u) for lbl, v, u in rows),
+                    ),
+                ),
+            ),
+        )
     return 0
 
 

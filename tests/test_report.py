@@ -1,0 +1,98 @@
+"""The report: sections in the thesis's order, claims table, provenance, offline HTML that renders."""
+
+import json
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import pytest
+
+from workbench.report import THESIS_CLAIMS, build_report
+from workbench.report_render import find_chromium, render
+from workbench.report_section import Block, Claim, Section, read_section, write_section
+
+
+def make_section(tmp_path, key, with_claim=True):
+    d = tmp_path / "build" / key
+    d.mkdir(parents=True)
+    fig, ax = plt.subplots(figsize=(3, 2))
+    ax.plot([0, 1], [0, 1])
+    fig.savefig(d / "f.png")
+    plt.close(fig)
+    claims = (
+        (Claim(THESIS_CLAIMS[0][0], THESIS_CLAIMS[0][1], "4.2%", "confirmed", "within 15%"),)
+        if with_claim
+        else ()
+    )
+    return write_section(
+        d,
+        Section(
+            key,
+            key.title(),
+            f"make {key}",
+            {"models/x.toml": "abc"},
+            (
+                Block("text", "Some words."),
+                Block("table", "t", ("a", "b"), ((1, 2.5),)),
+                Block("figure", "a line", path="f.png"),
+            ),
+            claims,
+        ),
+    )
+
+
+def test_sections_claims_and_provenance(tmp_path):
+    make_section(tmp_path, "identification")
+    make_section(tmp_path, "flotor", with_claim=False)
+    html_path, md_path = build_report(tmp_path / "build", tmp_path / "out")
+    text = html_path.read_text()
+    # Thesis order: the flotor section comes before identification, whatever the file order.
+    assert text.index("id='flotor'") < text.index("id='identification'") < text.index("id='claims'")
+    assert text.count("data:image/png;base64,") == 2  # figures embedded: readable offline
+    assert "Missing: the &#x27;rcc&#x27; stage" in text or "Missing: the 'rcc' stage" in text
+    md = md_path.read_text()
+    assert (
+        "| Identification accuracy about 15% | within about 15% (Section 2.8, Chapter 7) | 4.2% | confirmed"
+        in md
+    )
+    untested = [c for c in THESIS_CLAIMS if c[2] == "rcc"]
+    assert md.count("the rcc stage has not produced a section") == len(untested)
+    prov = json.loads((tmp_path / "out" / "provenance.json").read_text())
+    assert "package casadi" in prov and any(k.startswith("model models/") for k in prov)
+
+
+def test_quick_builds_are_marked(tmp_path):
+    make_section(tmp_path, "flotor")
+    html_path, _ = build_report(tmp_path / "build", tmp_path / "out", quick=True)
+    assert "QUICK build" in html_path.read_text()
+
+
+def test_section_with_missing_figure_is_refused(tmp_path):
+    with pytest.raises(FileNotFoundError, match="figure"):
+        write_section(tmp_path, Section("x", "X", "cmd", blocks=(Block("figure", "c", path="none.png"),)))
+    assert not (tmp_path / "section.json").exists()
+
+
+def test_malformed_section_is_reported_not_dropped(tmp_path):
+    make_section(tmp_path, "flotor")
+    bad = tmp_path / "build" / "broken"
+    bad.mkdir()
+    (bad / "section.json").write_text("{not json")
+    with pytest.raises(ValueError, match="malformed report section"):
+        read_section(bad / "section.json")
+    html_path, _ = build_report(tmp_path / "build", tmp_path / "out")
+    assert "Unreadable sections" in html_path.read_text()
+
+
+@pytest.mark.skipif(find_chromium() is None, reason="headless Chromium not installed (make deps)")
+def test_html_renders_in_headless_chromium(tmp_path):
+    make_section(tmp_path, "flotor")
+    make_section(tmp_path, "identification")
+    html_path, _ = build_report(tmp_path / "build", tmp_path / "out")
+    shot = tmp_path / "out" / "screenshot.png"
+    check = render(html_path, shot)
+    assert check.figures_total == 2 and check.figures_loaded == 2
+    assert not check.empty_sections, check.empty_sections
+    assert {"flotor", "identification", "claims", "provenance"} <= set(check.section_ids)
+    assert shot.stat().st_size > 10_000
