@@ -1,0 +1,195 @@
+"""Tests of :mod:`workbench.lyapunov.analysis` against the reference problems (independent answers)."""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+from lyapunov_reference import (
+    brute_force_rho,
+    force_estimator_1d,
+    globally_stable_quartic,
+    linear_problems,
+    poorly_scaled_cubic,
+    scalar_cubic,
+    unstable_cubic,
+    van_der_pol_reversed,
+)
+
+import workbench.lyapunov as lyap
+from workbench.lyapunov import (
+    Domain,
+    check_candidate,
+    find_lyapunov,
+    half_angle_substitution,
+    region_of_attraction,
+)
+from workbench.tolerances import BRUTE_FORCE_REL, EXACT_ABS, EXACT_REL, SOS_AGREEMENT_REL
+
+
+def _eval(expr: ca.SX, x: ca.SX, pts: np.ndarray) -> np.ndarray:
+    return np.asarray(ca.Function("e", [x], [expr]).map(len(pts))(pts.T)).reshape(-1)
+
+
+@pytest.mark.parametrize("prob", linear_problems(), ids=lambda p: p.name)
+def test_linear_lyapunov_equation_candidate_is_proved(prob) -> None:  # type: ignore[no-untyped-def]
+    res = check_candidate(prob.V, prob.f, prob.x)
+    assert res.status == "proved" and res.positive_definite.proved and res.derivative_negative_definite.proved
+    assert not [c for c in res.counterexamples if c.kind != "Vdot_zero"]
+    # V' from the engine equals -x^T x (the Lyapunov equation of scipy with Q = I).
+    pts = np.random.default_rng(0).normal(size=(20, prob.x.numel()))
+    np.testing.assert_allclose(
+        _eval(res.Vdot, prob.x, pts), -np.sum(pts**2, axis=1), rtol=1e-9, atol=EXACT_ABS
+    )
+
+
+@pytest.mark.parametrize("prob", linear_problems(), ids=lambda p: p.name)
+def test_find_lyapunov_linear(prob) -> None:  # type: ignore[no-untyped-def]
+    res = find_lyapunov(prob.f, prob.x, 2)
+    assert res.status == "proved" and res.V_polynomial is not None
+    # Independent check of the returned V: P > 0 and A^T P + P A < 0 by numpy eigenvalues.
+    n = prob.x.numel()
+    p = np.zeros((n, n))
+    for m, c in res.V_polynomial.terms.items():
+        idx = [i for i, k in enumerate(m) for _ in range(k)]
+        p[idx[0], idx[1]] += float(c) / (1 if idx[0] == idx[1] else 2)
+        if idx[0] != idx[1]:
+            p[idx[1], idx[0]] += float(c) / 2
+    a = prob.extra["A"]
+    assert np.linalg.eigvalsh(p)[0] > 0 and np.linalg.eigvalsh(a.T @ p + p @ a)[-1] < 0
+
+
+def test_van_der_pol_region_of_attraction() -> None:
+    prob = van_der_pol_reversed()
+    assert prob.rho_true is not None
+    brute = brute_force_rho(prob.V, prob.f, prob.x, radius=3.0)
+    assert brute == pytest.approx(prob.rho_true, rel=BRUTE_FORCE_REL)
+    for method in ("multiplier", "bisection"):
+        res = region_of_attraction(prob.f, prob.x, prob.V, method=method)  # type: ignore[arg-type]
+        assert res.validated and res.status == "proved", res.reason
+        assert res.rho <= prob.rho_true
+        assert res.rho >= prob.rho_true * (1 - 2 * SOS_AGREEMENT_REL)
+        assert res.rho_upper is not None and res.rho_upper >= prob.rho_true
+        # Ball inside the level set: V <= rho on its boundary.
+        assert res.ball_radius is not None
+        th = np.linspace(0, 2 * np.pi, 721)
+        pts = res.ball_radius * np.stack([np.cos(th), np.sin(th)], axis=1)
+        assert np.all(_eval(prob.V, prob.x, pts) <= res.rho)
+
+
+def test_scalar_cubic_exact_level() -> None:
+    prob = scalar_cubic()
+    res = region_of_attraction(prob.f, prob.x, prob.V, method="multiplier")
+    assert res.validated and 1 - SOS_AGREEMENT_REL <= res.rho <= 1.0
+    assert res.ball_radius == pytest.approx(math.sqrt(res.rho), rel=EXACT_REL * 10)
+
+
+def test_poorly_scaled_raw_solver_rho_is_too_large() -> None:
+    prob = poorly_scaled_cubic()
+    assert prob.rho_true is not None
+    true_rho = brute_force_rho(prob.V, prob.f, prob.x, radius=3000.0)
+    assert true_rho == pytest.approx(prob.rho_true, rel=BRUTE_FORCE_REL)
+    res = region_of_attraction(prob.f, prob.x, prob.V, method="multiplier")
+    # The unvalidated solver optimum overshoots the exact level; the validated one does not.
+    assert res.rho_solver > prob.rho_true
+    assert res.validated and res.rho <= prob.rho_true
+    assert res.rho >= prob.rho_true * (1 - SOS_AGREEMENT_REL)
+
+
+def test_globally_stable_quartic() -> None:
+    prob = globally_stable_quartic()
+    known = check_candidate(prob.V, prob.f, prob.x, sample_radius=5.0)
+    assert known.status == "proved"
+    deg2 = find_lyapunov(prob.f, prob.x, 2)
+    assert deg2.status == "no_certificate" and deg2.verdict == "no certificate at degree 2" and deg2.V is None
+    deg4 = find_lyapunov(prob.f, prob.x, 4)
+    assert deg4.status == "proved"
+    pts = np.random.default_rng(2).uniform(-10, 10, size=(2000, 2))
+    vdot = ca.mtimes(ca.gradient(deg4.V, prob.x).T, prob.f)
+    assert np.all(_eval(deg4.V, prob.x, pts) > 0) and np.all(_eval(vdot, prob.x, pts) < 0)
+
+
+def test_unstable_system_has_no_certificate_and_a_counterexample() -> None:
+    prob = unstable_cubic()
+    res = find_lyapunov(prob.f, prob.x, 2)
+    assert res.status == "no_certificate"
+    chk = check_candidate(prob.V, prob.f, prob.x)
+    assert chk.status == "refuted" and chk.derivative_negative_definite.status == "refuted"
+    worst = [c for c in chk.counterexamples if c.kind == "Vdot_positive"]
+    assert worst and worst[0].exact
+    # Recompute V' at the counterexample independently (CasADi).
+    vdot = ca.mtimes(ca.gradient(prob.V, prob.x).T, prob.f)
+    assert float(ca.Function("vd", [prob.x], [vdot])(np.array(worst[0].x))) > 0
+
+
+def test_force_estimator_cross_term_bound() -> None:
+    good = force_estimator_1d(a=1.0)
+    assert good.extra["a"] < good.extra["a_max"] == pytest.approx(1.6)
+    res = check_candidate(good.V, good.f, good.x)
+    assert res.status == "proved"
+    bad = force_estimator_1d(a=1.8)  # V2 still positive definite, V2' indefinite
+    res = check_candidate(bad.V, bad.f, bad.x)
+    assert res.positive_definite.proved
+    assert res.derivative_negative_semidefinite.status == "refuted"
+    c = next(c for c in res.counterexamples if c.kind == "Vdot_positive")
+    y, v = c.x
+    m, kp, kv, a = 1.0, 4.0, 2.0, 1.8
+    assert -(kv - a * m) * v**2 - a * kv * v * y - a * kp * y**2 == pytest.approx(c.Vdot, rel=1e-9)
+    assert c.Vdot > 0
+
+
+def test_semidefinite_derivative_reported_separately() -> None:
+    # V1 of the force estimator (a = 0): V1' = -kv v^2 is only negative semidefinite.
+    prob = force_estimator_1d(a=0.0)
+    res = check_candidate(prob.V, prob.f, prob.x)
+    assert res.positive_definite.proved
+    assert res.derivative_negative_semidefinite.proved
+    assert res.derivative_negative_definite.status == "refuted"
+    zero = next(c for c in res.counterexamples if c.kind == "Vdot_zero")
+    assert zero.exact and zero.Vdot == 0.0 and abs(zero.x[0]) > 0
+
+
+def test_half_angle_system_on_circle() -> None:
+    # phi' = -kp sin(phi/2); V = 1 - cos(phi/2). In s = sin(phi/2), c = cos(phi/2):
+    # s' = c phi'/2, c' = -s phi'/2, on s^2 + c^2 = 1, local domain c >= 0, equilibrium (0, 1).
+    kp = 2.0
+    phi, s, c = ca.SX.sym("phi"), ca.SX.sym("s"), ca.SX.sym("c")
+    v_sc, h = half_angle_substitution(1 - ca.cos(phi / 2), phi, s, c)
+    phidot = -kp * s
+    x = ca.vertcat(s, c)
+    f = ca.vertcat(c * phidot / 2, -s * phidot / 2)
+    dom = Domain(inequalities=(c,), equalities=(h,))
+    res = check_candidate(v_sc, f, x, dom, equilibrium=[0.0, 1.0], sample_radius=1.5)
+    assert res.positive_definite.proved and res.derivative_negative_definite.proved, (
+        res.positive_definite.reason,
+        res.derivative_negative_definite.reason,
+    )
+    # Without the domain V' = -kp s^2 / 2 vanishes on the whole line s = 0, so strictness fails.
+    res_free = check_candidate(v_sc, f, x, equilibrium=[0.0, 1.0])
+    assert res_free.derivative_negative_definite.status == "refuted"
+
+
+def test_bad_input_raises_clear_errors() -> None:
+    x = ca.SX.sym("x", 2)
+    f = ca.vertcat(-x[0], -x[1])
+    with pytest.raises(ValueError, match="sin"):
+        check_candidate(x[0] ** 2 + x[1] ** 2, ca.vertcat(-ca.sin(x[0]), -x[1]), x)
+    with pytest.raises(ValueError, match="shape"):
+        check_candidate(x[0] ** 2, ca.vertcat(-x[0]), x)
+    with pytest.raises(ValueError, match="scalar"):
+        check_candidate(x, f, x)
+    with pytest.raises(ValueError, match="symbols"):
+        region_of_attraction(f, ca.vertcat(x[0] + 1, x[1]), x[0] ** 2)
+    with pytest.raises(ValueError, match="column"):
+        find_lyapunov(f.T, x.T, 2)
+    with pytest.raises(ValueError, match="even"):
+        find_lyapunov(f, x, 3)
+    with pytest.raises(ValueError, match="equilibrium"):
+        region_of_attraction(f + 1, x, x[0] ** 2 + x[1] ** 2)
+
+
+def test_public_names() -> None:
+    for name in ("check_candidate", "region_of_attraction", "find_lyapunov", "Domain", "parse_expression"):
+        assert hasattr(lyap, name)

@@ -1,0 +1,106 @@
+"""Tests of :mod:`workbench.lyapunov.certificate`: rigorous PSD test, residual bounds, rejection."""
+
+from __future__ import annotations
+
+import dataclasses
+from fractions import Fraction
+
+import casadi as ca
+import numpy as np
+from scipy.linalg import hilbert
+
+from workbench.lyapunov.certificate import residual_bound, validate, verified_positive_definite
+from workbench.lyapunov.polynomial import Polynomial, polynomial_from_sx
+from workbench.lyapunov.sos import LinPoly, SOSProgram
+
+
+def test_verified_positive_definite() -> None:
+    assert verified_positive_definite(np.eye(4))
+    assert verified_positive_definite(np.eye(4), 0.999)
+    assert not verified_positive_definite(np.eye(4), 1.0)
+    assert not verified_positive_definite(np.diag([1.0, 0.0]))
+    assert not verified_positive_definite(np.diag([1.0, -1e-12]))
+    assert not verified_positive_definite(np.array([[1.0, 2.0], [0.0, 1.0]]))  # not symmetric
+    h = hilbert(8)
+    lam = np.linalg.eigvalsh(h)[0]  # about 1.1e-10
+    assert verified_positive_definite(h)
+    assert not verified_positive_definite(h, 1.01 * lam)
+
+
+def test_residual_bound_spreads_over_gram_positions() -> None:
+    basis = [(0,), (1,)]
+    r = Polynomial(1, {(2,): Fraction(1, 1000), (1,): Fraction(3, 1000)})
+    bound, missing = residual_bound(r, basis)
+    # x^2 has one position (x, x); x has two, (1, x) and (x, 1).
+    expected = np.sqrt(1e-6 + 9e-6 / 2)
+    assert missing is None and expected <= bound <= expected * (1 + 1e-15)
+    bound, missing = residual_bound(Polynomial(1, {(3,): Fraction(1)}), basis)
+    assert missing == (3,) and bound == np.inf
+
+
+def _solved_program() -> tuple[SOSProgram, object]:
+    x = ca.SX.sym("x", 2)
+    p = polynomial_from_sx(x[0] ** 4 + x[0] ** 2 * x[1] ** 2 + x[0] ** 2 + x[1] ** 2 + 0.1 * x[0] * x[1], x)
+    prog = SOSProgram(2)
+    prog.add_sos(LinPoly.from_polynomial(p))
+    prog.maximize_gram_margin()
+    return prog, prog.solve()
+
+
+def test_valid_certificate_is_proved() -> None:
+    prog, sol = _solved_program()
+    cert = validate(prog, sol, "p is SOS")
+    assert cert.proved and cert.reason == "" and cert.description == "p is SOS"
+    (check,) = cert.checks
+    assert check.min_eig > check.residual_bound + check.allowance
+
+
+def test_tampered_gram_is_rejected() -> None:
+    prog, sol = _solved_program()
+    q = sol.gram_values[0].copy()
+    q[0, 0] -= 10.0  # breaks both PSD and the identity
+    bad = dataclasses.replace(sol, gram_values=(q,))
+    cert = validate(prog, bad)
+    assert cert.status == "numerical" and "min eig" in cert.reason
+
+
+def test_small_residual_is_absorbed_large_is_not() -> None:
+    prog, sol = _solved_program()
+    q = sol.gram_values[0].copy()
+    q[0, 0] += 1e-9  # residual 1e-9 on one coefficient, absorbed by the margin
+    assert validate(prog, dataclasses.replace(sol, gram_values=(q,))).proved
+    q[0, 0] += 10.0  # still PSD, but the identity is off by 10
+    cert = validate(prog, dataclasses.replace(sol, gram_values=(q,)))
+    assert not cert.proved and "residual bound" in cert.reason
+
+
+def test_solver_failure_and_nonfinite_values_are_numerical() -> None:
+    prog, sol = _solved_program()
+    cert = validate(prog, dataclasses.replace(sol, status="solver_error"))
+    assert cert.status == "numerical" and "solver_error" in cert.reason
+    q = sol.gram_values[0].copy()
+    q[0, 1] = q[1, 0] = np.nan
+    cert = validate(prog, dataclasses.replace(sol, gram_values=(q,)))
+    assert cert.status == "numerical" and "non-finite" in cert.reason
+
+
+def test_multiplier_gram_is_shifted_when_needed() -> None:
+    # x^2 + 1 - sigma * (1 - x^2) SOS with sigma = q z^T z: tamper sigma to be slightly indefinite.
+    x = ca.SX.sym("x", 1)
+    p = polynomial_from_sx(x[0] ** 2 + 1, x)
+    g = polynomial_from_sx(1 - x[0] ** 2, x)
+    prog = SOSProgram(1)
+    sigma, block = prog.new_sos_poly([(0,)])
+    prog.add_sos(LinPoly.from_polynomial(p) - sigma.times(g))
+    prog.maximize_gram_margin()
+    sol = prog.solve()
+    assert sol.solved
+    # Hand-made values: sigma = -1e-13 (indefinite), main Gram exactly matching p - sigma g.
+    (main,) = [c.gram for c in prog.constraints]
+    assert main is not None and main.basis == ((0,), (1,))
+    grams = [np.zeros((0, 0))] * 2
+    grams[block.index] = np.array([[-1e-13]])
+    grams[main.index] = np.diag([1 + 1e-13, 1 - 1e-13])
+    cert = validate(prog, dataclasses.replace(sol, gram_values=tuple(grams)))
+    assert cert.proved
+    assert cert.checks[0].shift > 0 and cert.gram_values[block.index][0, 0] > 0

@@ -1,0 +1,62 @@
+"""Verification engine: SOS programming on CasADi expressions with solver-independent certificates.
+
+Public API (others rely on these names):
+
+* :func:`check_candidate`, :func:`region_of_attraction`, :func:`find_lyapunov`, :func:`falsify` and their
+  result types; :class:`Domain` for semialgebraic sets;
+* :func:`polynomial_from_sx` / :func:`polynomials_from_sx` (exact coefficient extraction) and
+  :func:`half_angle_substitution`;
+* :class:`SOSProgram` (Gram-matrix SOS programs in cvxpy) and :func:`validate` (exact validation);
+* :func:`parse_expression` (safe parser for typed candidates).
+"""
+
+from workbench.lyapunov.analysis import (
+    CandidateCheck,
+    Counterexample,
+    Domain,
+    LyapunovSearch,
+    RegionOfAttraction,
+    Verdict,
+    check_candidate,
+    falsify,
+    find_lyapunov,
+    region_of_attraction,
+)
+from workbench.lyapunov.certificate import Certificate, GramCheck, validate, verified_positive_definite
+from workbench.lyapunov.expression import parse_expression
+from workbench.lyapunov.polynomial import (
+    Polynomial,
+    half_angle_substitution,
+    monomials_up_to,
+    polynomial_from_sx,
+    polynomials_from_sx,
+)
+from workbench.lyapunov.sos import LinPoly, SOSProgram, SOSSolution, newton_basis, quadratic_lyapunov_lmi
+
+__all__ = [
+    "CandidateCheck",
+    "Certificate",
+    "Counterexample",
+    "Domain",
+    "GramCheck",
+    "LinPoly",
+    "LyapunovSearch",
+    "Polynomial",
+    "RegionOfAttraction",
+    "SOSProgram",
+    "SOSSolution",
+    "Verdict",
+    "check_candidate",
+    "falsify",
+    "find_lyapunov",
+    "half_angle_substitution",
+    "monomials_up_to",
+    "newton_basis",
+    "parse_expression",
+    "polynomial_from_sx",
+    "polynomials_from_sx",
+    "quadratic_lyapunov_lmi",
+    "region_of_attraction",
+    "validate",
+    "verified_positive_definite",
+]
