@@ -59,7 +59,7 @@ bench: $(STAMP)
 $(B)/simulate/pid_hover.npz: models/scenarios/pid_hover.toml $(FLOTOR) $(SRC) $(STAMP)
 	$(PY) -m workbench simulate models/scenarios/pid_hover.toml --out $(B)/simulate/pid_hover --no-csv
 
-$(B)/flotor/section.json: $(B)/simulate/pid_hover.npz
+$(B)/flotor/section.json: $(B)/simulate/pid_hover.npz models/actuation.toml
 	$(PY) -m workbench.flotor_study $< models/scenarios/pid_hover.toml $(B)/flotor
 
 simulate: $(B)/flotor/section.json

@@ -54,6 +54,11 @@ class ControllerModel:
         n = step.size1_in(0)
         if x0.shape != (n,):
             raise ValueError(f"controller {name}: initial state has {x0.size} entries, step expects {n}")
+        if step.size1_out(1) != n or step.size1_out(0) != 6:
+            raise ValueError(
+                f"controller {name}: state_next has {step.size1_out(1)} entries and wrench "
+                f"{step.size1_out(0)}; expected {n} and 6"
+            )
         n_sig = sum(k for _, k in signal_names)
         if step.size1_out(2) != n_sig:
             raise ValueError(

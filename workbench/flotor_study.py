@@ -70,6 +70,23 @@ def flotor_section(result_path: Path, scenario_path: Path, out_dir: Path) -> Sec
         ),
         ("max |position| in the second half", f"{np.abs(s['position'][half:]).max() * 1e3:.4f} mm"),
     )
+    act_path = scenario_path.resolve().parents[1] / "actuation.toml"
+    inputs = {str(scenario_path): file_sha256(scenario_path), str(result_path): file_sha256(result_path)}
+    if act_path.is_file():
+        from workbench.actuation import load_actuation
+
+        act = load_actuation(act_path)
+        hover = act.currents(np.concatenate([[0, 0, f.mass * 9.81], np.cross(f.mass * f.com, [0, 0, 9.81])]))
+        peak = np.abs(np.array([act.currents(w) for w in s["wrench_applied"]])).max(axis=0)
+        rows += (
+            ("coil map (six flat coils, 2.4.1)", f"condition number {act.condition_number:.3g}"),
+            ("hover currents", f"{np.round(hover, 3).tolist()} A"),
+            (
+                "peak currents in this run",
+                f"{np.round(peak, 3).tolist()} A (limits {act.current_limits.tolist()} A)",
+            ),
+        )
+        inputs[str(act_path.relative_to(act_path.parents[1]))] = file_sha256(act_path)
     text = (
         "The plant is the Table 2.2 flotor, integrated by RK4 between 500 Hz control updates with a "
         "zero-order hold; the pose sensor adds white noise, 16-bit quantisation and the multiplexed A/D "
@@ -80,7 +97,7 @@ def flotor_section(result_path: Path, scenario_path: Path, out_dir: Path) -> Sec
         key="flotor",
         title="The simulated flotor",
         command=f"workbench simulate {scenario_path} && python -m workbench.flotor_study",
-        inputs={str(scenario_path): file_sha256(scenario_path), str(result_path): file_sha256(result_path)},
+        inputs=inputs,
         blocks=(
             Block("text", text),
             Block("table", "Model and run", ("item", "value"), rows),

@@ -63,14 +63,16 @@ def pid_controller(
 ) -> ControllerModel:
     """Build the PID :class:`~workbench.controller.ControllerModel` at ``rate_hz``.
 
-    The state is ``[e_prev (6), d (6), i (6)]``; the signals are ``error`` (6: m and rad, body frame).
+    The state is ``[e_prev (6), d (6), i (6), started (1)]``; at the first update (``started = 0``) the
+    previous error is taken equal to the current one, so a start away from the set point gives no derivative
+    kick. The signals are ``error`` (6: m and rad, body frame).
     """
     T = 1.0 / rate_hz
     p_ref = ca.DM(np.zeros(3) if position_ref is None else np.asarray(position_ref, dtype=float))
     q_ref = ca.DM(np.array([1.0, 0, 0, 0]) if attitude_ref is None else np.asarray(attitude_ref, dtype=float))
     alpha = float(np.exp(-T / gains.derivative_tau_s))
 
-    s = ca.SX.sym("state", 18)
+    s = ca.SX.sym("state", 19)
     p = ca.SX.sym("position", 3)
     q = ca.SX.sym("attitude", 4)
     w_prev = ca.SX.sym("wrench_prev", 6)
@@ -78,7 +80,8 @@ def pid_controller(
 
     R = rotation_matrix(q)
     e = ca.vertcat(ca.mtimes(R.T, p_ref - p), quat_log(quat_multiply(quat_conjugate(q), q_ref)))
-    e_prev, d_prev, i_prev = s[0:6], s[6:12], s[12:18]
+    e_prev = ca.if_else(s[18] > 0.5, s[0:6], e)
+    d_prev, i_prev = s[6:12], s[12:18]
     d = alpha * d_prev + (1 - alpha) * (e - e_prev) / T
     i = i_prev + T * e
     kp = ca.DM([gains.kp_position] * 3 + [gains.kp_attitude] * 3)
@@ -89,6 +92,10 @@ def pid_controller(
     feedforward = ca.vertcat(-model.mass * g_body, -ca.cross(mc, g_body))
     wrench = kp * e + kd * d + ki * i + feedforward
     step = ca.Function(
-        "pid", [s, p, q, w_prev, t], [wrench, ca.vertcat(e, d, i), e], list(STEP_INPUTS), list(STEP_OUTPUTS)
+        "pid",
+        [s, p, q, w_prev, t],
+        [wrench, ca.vertcat(e, d, i, ca.DM.ones(1)), e],
+        list(STEP_INPUTS),
+        list(STEP_OUTPUTS),
     )
-    return ControllerModel.create("pid", step, np.zeros(18), (("error", 6),))
+    return ControllerModel.create("pid", step, np.zeros(19), (("error", 6),))
