@@ -18,6 +18,29 @@ def test_simulate_and_summary(tmp_path, models_dir, capsys):
     assert np.isfinite(res.signals["wrench_applied"]).all()
 
 
+def test_simulate_writes_an_identification_log(tmp_path, models_dir):
+    from workbench.log_format import read_log
+
+    log = tmp_path / "id.csv"
+    assert (
+        main(
+            [
+                "simulate",
+                str(models_dir / "scenarios" / "pid_hover.toml"),
+                "--out",
+                str(tmp_path / "r"),
+                "--no-csv",
+                "--log",
+                str(log),
+            ]
+        )
+        == 0
+    )
+    back = read_log(log)
+    res = SimulationResult.from_npz(tmp_path / "r.npz")
+    np.testing.assert_allclose(back.t, res.signals["t"])
+
+
 def test_bad_input_exits_2_naming_the_file(tmp_path, models_dir, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text("[scenario]\nname = 3\n")

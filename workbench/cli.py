@@ -43,6 +43,10 @@ def _simulate(args: argparse.Namespace) -> int:
     written = [npz]
     if not args.no_csv:
         written.append(res.to_csv(out))
+    if args.log:
+        from workbench.log_format import log_from_signals, write_log
+
+        written.append(write_log(args.log, log_from_signals(res.signals, source=str(args.scenario))))
     for p in written:
         print(p)
     return 0
@@ -84,6 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output path prefix (default build/simulate/<name>)")
     p.add_argument("--seed", type=int, default=None, help="override the sensor-noise seed")
     p.add_argument("--no-csv", action="store_true", help="write only the NPZ file")
+    p.add_argument("--log", help="also write an identification log (rig format: .csv, .npz or .mat) here")
     p.add_argument(
         "--compiled",
         action=argparse.BooleanOptionalAction,

@@ -25,7 +25,8 @@ Format (paths are relative to the scenario file; every key is checked, unknown k
     attitude_quantum_rad = 3e-7
     ad_skew = true
 
-    [controller]                 # optional; type "none" (default) or "pid"
+    [controller]                 # optional; type "none" (default), "pid" or "rcc"
+    # type = "rcc" takes one more key: config = "../control/<name>.toml" (see workbench.control)
     type = "pid"
     model = "../flotor.toml"     # the controller's own flotor model (default: the true plant)
     kp_position_N_m = 2000.0     # ... every PIDGains field, with units in the key
@@ -101,7 +102,11 @@ def _flotor_ref(t: dict[str, Any], key: str, path: Path, name: str) -> FlotorPar
 
 
 def _controller(t: dict[str, Any], path: Path, plant: FlotorParams, rate: float) -> ControllerModel:
-    kind = get_str(t, "type", path=path, name="controller", choices=("none", "pid"))
+    kind = get_str(t, "type", path=path, name="controller", choices=("none", "pid", "rcc"))
+    if kind == "rcc":
+        from workbench.control import controller_from_table  # the RCC law of Chapter 6
+
+        return controller_from_table(dict(t), path, plant, rate)
     if kind == "none":
         require_keys(t, path=path, name="controller", required=("type",))
         return zero_controller()
