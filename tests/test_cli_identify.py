@@ -1,0 +1,52 @@
+"""``workbench identify``: JSON and table output on a simulated log, and clear errors on bad input."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from workbench.cli_identify import main_identify, register
+from workbench.log_format import log_from_signals, write_log
+
+
+@pytest.fixture(scope="module")
+def sim_log(tmp_path_factory):
+    from workbench.chapter2 import DEFAULT_SCENARIO
+    from workbench.simulate import load_scenario, simulate
+
+    res = simulate(load_scenario(DEFAULT_SCENARIO), progress=False)
+    path = tmp_path_factory.mktemp("logs") / "run.csv"
+    write_log(path, log_from_signals(res.signals))
+    return path
+
+
+def parse(argv):
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers(dest="cmd"))
+    return parser.parse_args(argv)
+
+
+def test_json_output(sim_log, capsys):
+    assert main_identify(parse(["identify", str(sim_log), "--json"])) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert abs(d["mass"] - 0.604) < 0.01 * 0.604
+    assert np.asarray(d["inertia"]).shape == (3, 3)
+    assert len(d["com"]) == 3
+    assert d["physically_consistent"] is True
+    assert d["condition_number"] > 1
+    assert set(d["std_errors"]["theta"]) >= {"m", "J11", "J33"}
+
+
+def test_table_output_consistent_method(sim_log, capsys):
+    assert main_identify(parse(["identify", str(sim_log), "--method", "consistent"])) == 0
+    out = capsys.readouterr().out
+    assert "inertia about the flotor origin, g m^2" in out
+    assert "unconstrained least squares was physically consistent: yes" in out
+
+
+def test_bad_log_is_reported(tmp_path, capsys):
+    p = tmp_path / "bad.csv"
+    p.write_text("t,x\n0,0\n")
+    assert main_identify(parse(["identify", str(p)])) == 2
+    assert "missing column(s)" in capsys.readouterr().err
