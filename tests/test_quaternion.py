@@ -128,3 +128,17 @@ def test_bad_shape_raises():
 
     with pytest.raises(ValueError, match="4-vector"):
         Q.rotation_matrix(np.zeros(3))
+
+
+def test_batch_forms_agree_with_the_symbolic_ones(rng):
+    P = Q.random_unit_quaternions(rng, 40)
+    R_ = Q.random_unit_quaternions(rng, 40)
+    phi = rng.standard_normal((40, 3)) * np.r_[np.full(20, 1.0), np.full(20, 1e-6)][:, None]
+    prod = Q.batch_multiply(P, R_)
+    mats = Q.batch_rotation_matrices(P)
+    for k in range(40):
+        np.testing.assert_allclose(prod[k], Q.quat_multiply(P[k], R_[k]), atol=TOL)
+        np.testing.assert_allclose(mats[k], Q.rotation_matrix(P[k]), atol=TOL)
+        np.testing.assert_allclose(Q.batch_exp(phi)[k], Q.quat_exp(phi[k]), atol=TOL)
+        np.testing.assert_allclose(Q.batch_log(P)[k], Q.quat_log(P[k]), atol=1e-12)
+    np.testing.assert_allclose(Q.batch_conjugate(P)[:, 1:], -P[:, 1:])

@@ -27,6 +27,11 @@ import numpy as np
 from workbench.tolerances import SMALL_ANGLE_SQ
 
 __all__ = [
+    "batch_conjugate",
+    "batch_exp",
+    "batch_log",
+    "batch_multiply",
+    "batch_rotation_matrices",
     "integrate_body",
     "integrate_inertial",
     "kinematics_body",
@@ -271,3 +276,65 @@ def random_unit_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
     """``n`` unit quaternions drawn uniformly on S^3 (rows), from a seeded generator."""
     q = rng.standard_normal((n, 4))
     return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+# ---- vectorised NumPy forms, for arrays of many quaternions (rows) -------------------------------------
+# The functions above build CasADi expressions; these are their batch counterparts for logs and Monte-Carlo
+# runs, tested against them in tests/test_quaternion.py.
+
+
+def batch_multiply(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Hamilton products of the rows of ``p`` and ``q`` (shape ``(n, 4)``, broadcasting)."""
+    p, q = np.asarray(p, dtype=float), np.asarray(q, dtype=float)
+    p0, pv = p[..., :1], p[..., 1:]
+    q0, qv = q[..., :1], q[..., 1:]
+    s = p0 * q0 - np.sum(pv * qv, axis=-1, keepdims=True)
+    v = p0 * qv + q0 * pv + np.cross(pv, qv)
+    return np.concatenate([s, v], axis=-1)
+
+
+def batch_conjugate(q: np.ndarray) -> np.ndarray:
+    """Conjugates of the rows of ``q``."""
+    q = np.asarray(q, dtype=float)
+    return np.concatenate([q[..., :1], -q[..., 1:]], axis=-1)
+
+
+def batch_exp(phi: np.ndarray) -> np.ndarray:
+    """Unit quaternions of the rotation vectors in the rows of ``phi`` (rad), with the small-angle series."""
+    phi = np.asarray(phi, dtype=float)
+    th2 = np.sum(phi * phi, axis=-1, keepdims=True)
+    small = th2 < SMALL_ANGLE_SQ
+    th = np.sqrt(np.where(small, 1.0, th2))
+    c = np.where(small, 1 - th2 / 8 + th2**2 / 384, np.cos(th / 2))
+    s = np.where(small, 0.5 - th2 / 48 + th2**2 / 3840, np.sin(th / 2) / th)
+    return np.concatenate([c, s * phi], axis=-1)
+
+
+def batch_log(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors (rad, length in ``[0, pi]``) of the unit quaternions in the rows of ``q``."""
+    q = np.asarray(q, dtype=float)
+    sgn = np.where(q[..., :1] >= 0, 1.0, -1.0)
+    q0, v = sgn * q[..., :1], sgn * q[..., 1:]
+    s2 = np.sum(v * v, axis=-1, keepdims=True)
+    small = s2 < SMALL_ANGLE_SQ
+    s = np.sqrt(np.where(small, 1.0, s2))
+    big = 2 * np.arctan2(s, q0) / s
+    series = 2 / q0 * (1 - s2 / (3 * q0**2))
+    return np.where(small, series, big) * v
+
+
+def batch_rotation_matrices(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices ``R(q)`` (body to inertial) of the rows of ``q``, shape ``(n, 3, 3)``."""
+    q = np.asarray(q, dtype=float)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    R = np.empty((*q.shape[:-1], 3, 3))
+    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    R[..., 0, 1] = 2 * (x * y - w * z)
+    R[..., 0, 2] = 2 * (x * z + w * y)
+    R[..., 1, 0] = 2 * (x * y + w * z)
+    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    R[..., 1, 2] = 2 * (y * z - w * x)
+    R[..., 2, 0] = 2 * (x * z - w * y)
+    R[..., 2, 1] = 2 * (y * z + w * x)
+    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return R
