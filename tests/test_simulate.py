@@ -150,3 +150,15 @@ def test_bad_scenarios_are_rejected(flotor):
         InitialState(attitude=np.array([1.0, 1.0, 0, 0]))
     with pytest.raises(ValueError, match="position_noise_m must be"):
         SensorModel(position_noise_m=-1.0)
+
+
+def test_excitation_force_point_adds_its_moment():
+    from workbench.simulate import Excitation
+
+    at_origin = Excitation(0.5, 1e-3, 15.0, seed=2).samples(200, 500.0)
+    r = (0.001, -0.002, 0.03)
+    moved = Excitation(0.5, 1e-3, 15.0, seed=2, force_point_m=r).samples(200, 500.0)
+    np.testing.assert_array_equal(moved[:, :3], at_origin[:, :3])
+    np.testing.assert_allclose(moved[:, 3:], at_origin[:, 3:] + np.cross(r, at_origin[:, :3]), atol=1e-15)
+    with pytest.raises(ValueError, match="force_point_m"):
+        Excitation(0.5, 1e-3, 15.0, force_point_m=(0.0, 1.0))  # type: ignore[arg-type]

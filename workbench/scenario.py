@@ -50,6 +50,7 @@ Format (paths are relative to the scenario file; every key is checked, unknown k
     amplitude_torque_Nm = 0.005
     cutoff_hz = 20
     seed = 7
+    force_point_m = [0, 0, 0.03]   # optional: where the excitation force acts (body frame)
 """
 
 from __future__ import annotations
@@ -287,13 +288,15 @@ def load_scenario(path: str | Path) -> Scenario:
             path=path,
             name="excitation",
             required=("amplitude_force_N", "amplitude_torque_Nm", "cutoff_hz"),
-            optional=("seed",),
+            optional=("seed", "force_point_m"),
         )
+        point = get_vector(e, "force_point_m", 3, path=path, name="excitation", default=(0, 0, 0))
         excitation = Excitation(
             get_float(e, "amplitude_force_N", path=path, name="excitation", nonnegative=True),
             get_float(e, "amplitude_torque_Nm", path=path, name="excitation", nonnegative=True),
             get_float(e, "cutoff_hz", path=path, name="excitation", positive=True),
             get_int(e, "seed", path=path, name="excitation", default=0),
+            (float(point[0]), float(point[1]), float(point[2])),
         )
     try:
         return Scenario(

@@ -82,26 +82,40 @@ class InitialState:
 
 @dataclass(frozen=True)
 class Excitation:
-    """Filtered pseudo-random binary wrench on all six axes (2.5.2), added to the applied wrench."""
+    """Filtered pseudo-random binary wrench on all six axes (2.5.2), added to the applied wrench.
+
+    ``force_point_m`` (body frame, m) is where the excitation force acts: the logged wrench about the
+    origin then carries its moment ``r x f`` as well. At the origin (the default) a force on a body whose
+    centre of mass is off the origin also turns it; at an estimate of the centre of mass (a first
+    identification pass) it mostly translates the body, so larger forces fit the same attitude budget.
+    """
 
     amplitude_force_N: float
     amplitude_torque_Nm: float
     cutoff_hz: float
     seed: int = 0
+    force_point_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if not (self.amplitude_force_N >= 0 and self.amplitude_torque_Nm >= 0 and self.cutoff_hz > 0):
             raise ValueError("Excitation: amplitudes must be >= 0 and cutoff_hz > 0")
+        r = np.asarray(self.force_point_m, dtype=float)
+        if r.shape != (3,) or not np.all(np.isfinite(r)):
+            raise ValueError(
+                f"Excitation: force_point_m must be 3 finite numbers (m), got {self.force_point_m!r}"
+            )
 
     def samples(self, n: int, rate_hz: float) -> np.ndarray:
-        """The excitation wrench for ``n`` control updates, shape ``(n, 6)``."""
+        """The excitation wrench (body frame, about the origin) for ``n`` control updates, shape ``(n, 6)``."""
         from workbench.excitation import prbs_wrench  # the identification design of Chapter 2
 
         rng = np.random.default_rng(self.seed)
-        return np.asarray(
+        w = np.asarray(
             prbs_wrench(rng, n, rate_hz, self.amplitude_force_N, self.amplitude_torque_Nm, self.cutoff_hz),
             dtype=float,
-        )
+        ).copy()
+        w[:, 3:] += np.cross(np.asarray(self.force_point_m, dtype=float), w[:, :3])
+        return w
 
 
 @dataclass(frozen=True)
