@@ -106,7 +106,7 @@ class Excitation:
             )
 
     def samples(self, n: int, rate_hz: float) -> np.ndarray:
-        """The excitation wrench (body frame, about the origin) for ``n`` control updates, shape ``(n, 6)``."""
+        """The excitation wrench (body frame, about the origin) for ``n`` updates, shape ``(n, 6)``."""
         from workbench.excitation import prbs_wrench  # the identification design of Chapter 2
 
         rng = np.random.default_rng(self.seed)
