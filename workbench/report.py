@@ -112,7 +112,9 @@ def collect_sections(build_dir: Path) -> tuple[list[tuple[str, str, str, Section
     """The sections under ``build_dir`` in report order (with their directories), and unreadable ones."""
     problems: list[str] = []
     found: dict[str, tuple[Section, Path]] = {}
-    for path in sorted(build_dir.glob("*/section.json")):
+    for path in sorted(build_dir.rglob("section.json")):
+        if "quick" in path.relative_to(build_dir).parts[:-1]:
+            continue  # a QUICK=1 build lives in build/quick and never mixes into the full report
         try:
             s = read_section(path)
         except ValueError as exc:
