@@ -1,0 +1,38 @@
+"""Tests of ``workbench control check`` (workbench.cli_control)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from workbench.cli import main
+
+MODELS = Path(__file__).resolve().parents[1] / "models"
+
+
+def test_check_accepts_demo(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["control", "check", str(MODELS / "control" / "fig6_26.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "spectral radius" in out and "gain margins" in out and "OK" in out
+
+
+def test_check_refuses_unstable(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["control", "check", str(MODELS / "control" / "unstable_stiffness.toml")]) == 1
+    err = capsys.readouterr().err
+    assert "position stiffness" in err and "20000.0" in err
+
+
+def test_check_refuses_actuator_limit(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    src = (MODELS / "control" / "fig6_26.toml").read_text().replace('"../', f'"{MODELS}/')
+    p = tmp_path / "big.toml"
+    p.write_text(src.replace("design_deflection_m = 0.001", "design_deflection_m = 0.01"))
+    assert main(["control", "check", str(p)]) == 1
+    assert "beyond its limit holding the design deflection" in capsys.readouterr().err
+
+
+def test_check_bad_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    p = tmp_path / "bad.toml"
+    p.write_text("[controller]\nname = 'x'\n")
+    assert main(["control", "check", str(p)]) == 2
+    assert "gains" in capsys.readouterr().err

@@ -1,0 +1,229 @@
+"""Tests of workbench.control: the RCC law's exactness, gains, controller step, linear analysis, bad input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+import scipy.linalg
+
+from workbench.control import (
+    RCCConfig,
+    RCCGains,
+    analyse_closed_loop,
+    build_rcc_step,
+    check_config,
+    closed_loop_residual,
+    controller_from_table,
+    environment_forcing,
+    linearise_closed_loop,
+    load_control_config,
+    pack_params,
+    rcc_controller,
+    rcc_law,
+)
+from workbench.model_files import ModelFileError
+from workbench.observers import load_observer_config
+from workbench.plant import state_derivative
+from workbench.quaternion import quat_multiply, random_unit_quaternions, rotation_matrix
+from workbench.rigid_body import load_flotor
+from workbench.tolerances import EXACT_ABS, EXACT_REL
+
+MODELS = Path(__file__).resolve().parents[1] / "models"
+FLOTOR = load_flotor(MODELS / "flotor.toml")
+OBS = load_observer_config(MODELS / "observers.toml")
+G = [0.0, 0.0, -9.81]
+
+
+def _gains() -> RCCGains:
+    return RCCGains.from_stiffness(FLOTOR, [4000, 3000, 5000], [0.2, 0.05, 0.3], 0.7, 0.9)
+
+
+def test_closed_loop_is_exactly_695_at_random_states() -> None:
+    rng = np.random.default_rng(1)
+    f = closed_loop_residual()
+    g = _gains()
+    for _ in range(10):
+        r = rng.normal(0, 0.05, 3)
+        q_ref = random_unit_quaternions(rng, 1)[0]
+        q = random_unit_quaternions(rng, 1)[0]
+        x = np.concatenate([rng.normal(0, 0.01, 3), rng.normal(0, 0.1, 3), q, rng.normal(0, 2, 3)])
+        prm = pack_params(r, g)
+        r1, r2 = f(FLOTOR.theta, FLOTOR.theta, prm, x, np.zeros(6), [0.01, 0, 0], q_ref, G)
+        scale = np.abs(g.kp1).max() * 0.05 + np.abs(g.kv1).max() * 1.0
+        assert np.abs(np.array(r1)).max() <= EXACT_REL * scale * 10 + EXACT_ABS
+        assert np.abs(np.array(r2)).max() <= EXACT_REL * scale * 10 + EXACT_ABS
+        # An environment wrench enters as predicted by M6^-1 through the remote-centre kinematics.
+        we = rng.normal(0, 1, 6) * np.array([1, 1, 1, 0.01, 0.01, 0.01])
+        s1, s2 = (
+            np.array(v).ravel() for v in f(FLOTOR.theta, FLOTOR.theta, prm, x, we, [0.01, 0, 0], q_ref, G)
+        )
+        f1, f2 = environment_forcing(FLOTOR.theta, we, q, q_ref, r)
+        assert np.abs(f1).max() > 1e-3  # the forcing is not trivially zero
+        np.testing.assert_allclose(s1, f1, rtol=0, atol=EXACT_REL * scale * 10 + EXACT_ABS)
+        np.testing.assert_allclose(s2, f2, rtol=0, atol=EXACT_REL * scale * 10 + EXACT_ABS)
+
+
+def test_model_error_breaks_exactness() -> None:
+    f = closed_loop_residual()
+    wrong = FLOTOR.theta * 1.1
+    x = np.concatenate([[0.001, 0, 0], [0.01, 0, 0], [1, 0, 0, 0], [0, 0.5, 0]])
+    r1, _ = f(
+        FLOTOR.theta, wrong, pack_params([0.05, 0, 0], _gains()), x, np.zeros(6), [0, 0, 0], [1, 0, 0, 0], G
+    )
+    assert np.abs(np.array(r1)).max() > 1e-3
+
+
+def test_trajectory_follows_linear_solution() -> None:
+    """Integrate the continuous closed loop finely; the remote-centre error follows expm of (6.95)."""
+    g = RCCGains.from_stiffness(FLOTOR, [2000] * 3, [0.2] * 3, 0.7, 0.7)
+    r = np.array([0.0, 0.0, 0.05])
+    prm = pack_params(r, g)
+    xs, u = ca.SX.sym("x", 13), ca.SX.sym("u", 6)
+
+    def f(x: ca.SX) -> ca.SX:
+        # The law re-evaluated at every RK4 stage: the continuous closed loop, not a sampled one.
+        w = rcc_law(FLOTOR.theta, prm, x[0:3], x[3:6], x[6:10], x[10:13], r, [1, 0, 0, 0], G)[0]
+        return state_derivative(x, w, ca.DM(FLOTOR.theta), ca.DM(G))
+
+    h = 1e-4
+    k1 = f(xs)
+    k2 = f(xs + h / 2 * k1)
+    k3 = f(xs + h / 2 * k2)
+    k4 = f(xs + h * k3)
+    xn = xs + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    step = ca.Function("s", [xs, u], [xn]).mapaccum(2000)
+    x0 = np.array([0.001, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 0, 0])
+    X = np.array(step(x0, np.zeros((6, 2000)))).T
+    pR = X[:, 0:3] + np.array([rotation_matrix(q) @ r for q in X[:, 6:10]]) - r
+    A = np.block([[np.zeros((3, 3)), np.eye(3)], [-g.kp1, -g.kv1]])
+    t = h * np.arange(1, 2001)
+    lin = np.array(
+        [scipy.linalg.expm(A * tk) @ np.concatenate([[0.001, 0, 0], [0, 0, 0]]) for tk in t[199::200]]
+    )
+    np.testing.assert_allclose(pR[199::200], lin[:, 0:3], rtol=0, atol=1e-12)
+
+
+def test_gains_from_stiffness_and_validation() -> None:
+    g = RCCGains.from_stiffness(FLOTOR, [4000, 4000, 4000], [2.0, 0.05, 2.0], 0.7, 0.7)
+    np.testing.assert_allclose(FLOTOR.mass * g.kp1, 4000 * np.eye(3), rtol=1e-12)
+    np.testing.assert_allclose(FLOTOR.inertia_com @ g.kp2, np.diag([2.0, 0.05, 2.0]), rtol=1e-10, atol=1e-14)
+    with pytest.raises(ValueError, match=r"position .* stable"):
+        RCCGains.create([-1, 1, 1], [1, 1, 1], [1, 1, 1], [1, 1, 1])
+    with pytest.raises(ValueError, match="damping ratio"):
+        RCCGains.from_stiffness(FLOTOR, [1, 1, 1], [1, 1, 1], 0.0, 0.7)
+    with pytest.raises(ValueError, match="3 finite numbers"):
+        RCCGains.create([1, 1], [1, 1, 1], [1, 1, 1], [1, 1, 1])
+
+
+@pytest.mark.parametrize("source", ["differentiated", "observer", "output_corrected", "input_corrected"])
+def test_controller_holds_hover_and_emits_signals(source: str) -> None:
+    cfg = RCCConfig("t", FLOTOR, np.array([0.05, 0, 0]), _gains(), velocity_source=source, observer=OBS)
+    ctrl = rcc_controller(cfg)
+    names = dict(ctrl.signal_names)
+    assert "wrench_rcc" in names and "flags" in names
+    assert ("wrench_est" in names) == (source != "differentiated")
+    u, x1, _ = ctrl.step(ctrl.initial_state, [0, 0, 0], [1, 0, 0, 0], np.zeros(6), 0.0)
+    # At the reference at rest the law is the gravity feedforward of the controller's model.
+    th = FLOTOR.theta
+    expect = np.concatenate([[0, 0, th[0] * 9.81], np.cross(th[1:4], [0, 0, 9.81])])
+    np.testing.assert_allclose(np.array(u).ravel(), expect, rtol=1e-9, atol=1e-12)
+    # A non-finite measurement holds the previous wrench and raises the fault flag.
+    u2, _, sig2 = ctrl.step(x1, [np.nan, 0, 0], [1, 0, 0, 0], np.array(u).ravel(), 0.002)
+    np.testing.assert_allclose(np.array(u2).ravel(), np.array(u).ravel())
+    assert float(np.array(sig2).ravel()[-3]) == 1.0
+
+
+def test_true_source_needs_plant_state() -> None:
+    cfg = RCCConfig("t", FLOTOR, np.zeros(3), _gains(), velocity_source="true")
+    with pytest.raises(ValueError, match="plant state"):
+        rcc_controller(cfg)
+    step, _, _ = build_rcc_step(cfg, true_velocity=True)
+    assert "velocity" in step.name_in()
+
+
+def test_linear_analysis_true_velocity_matches_delayed_double_integrator() -> None:
+    """With true velocities and one sample of delay, the position poles are those of the sampled
+    m x'' = K_pos-law of one axis: independently, z^2 (z - 1)^2-type characteristic from the ZOH."""
+    K, zeta = 4000.0, 0.7
+    g = RCCGains.from_stiffness(FLOTOR, [K] * 3, [0.2] * 3, zeta, zeta)
+    cfg = RCCConfig("t", FLOTOR, np.zeros(3), g, velocity_source="true")
+    lin = linearise_closed_loop(cfg)
+    ev = np.linalg.eigvals(lin.closed)
+    # One axis by hand: plant ZOH of 1/s^2, u_k = -(kp x_(k-1) + kv v_(k-1)) applied one sample late.
+    T = 1 / 500
+    kp, kv = K / FLOTOR.mass, 2 * zeta * np.sqrt(K / FLOTOR.mass)
+    Ad = np.array([[1, T], [0, 1]])
+    Bd = np.array([[T * T / 2], [T]])
+    M = np.zeros((3, 3))
+    M[0:2, 0:2] = Ad
+    M[0:2, 2:3] = Bd
+    M[2, 0:2] = [-kp, -kv]
+    for lam in np.linalg.eigvals(M):
+        assert np.min(np.abs(ev - lam)) < 1e-6
+
+
+def test_analysis_reports_instability() -> None:
+    g = RCCGains.from_stiffness(FLOTOR, [20000] * 3, [0.2] * 3, 0.7, 0.7)
+    cfg = RCCConfig("t", FLOTOR, np.zeros(3), g, velocity_source="differentiated")
+    an = analyse_closed_loop(cfg, margins=False)
+    assert an.spectral_radius > 1 and not an.stable
+
+
+def test_load_configs_and_check(tmp_path: Path) -> None:
+    cfg = load_control_config(MODELS / "control" / "fig6_28.toml")
+    np.testing.assert_allclose(cfg.remote_centre, [0, 0, 0.05])
+    np.testing.assert_allclose(np.diag(cfg.model.inertia_com @ cfg.gains.kp2), [2.0, 0.05, 2.0], rtol=1e-10)
+    bad = load_control_config(MODELS / "control" / "unstable_stiffness.toml")
+    rep = check_config(bad)
+    assert not rep.ok
+    assert "position stiffness" in rep.problems[0] and "stable up to" in rep.problems[0]
+
+
+def test_bad_config_names_field(tmp_path: Path) -> None:
+    src = (MODELS / "control" / "fig6_26.toml").read_text()
+    p = tmp_path / "c.toml"
+    p.write_text(
+        src.replace('velocity_source = "output_corrected"', 'velocity_source = "psychic"').replace(
+            '"../', f'"{MODELS}/'
+        )
+    )
+    with pytest.raises(ModelFileError, match=r"\[controller\] velocity_source"):
+        load_control_config(p)
+    p.write_text(
+        src.replace("position_damping_ratio = 0.7", "position_damping_ratio = -1").replace(
+            '"../', f'"{MODELS}/'
+        )
+    )
+    with pytest.raises(ModelFileError, match="position_damping_ratio"):
+        load_control_config(p)
+    p.write_text(
+        src.replace("remote_centre_cm = [5.0, 0.0, 0.0]", "remote_centre_cm = [5.0, 0.0]").replace(
+            '"../', f'"{MODELS}/'
+        )
+    )
+    with pytest.raises(ModelFileError, match="remote_centre_cm"):
+        load_control_config(p)
+
+
+def test_controller_from_table(tmp_path: Path) -> None:
+    scn = tmp_path / "s.toml"
+    t = {"type": "rcc", "config": str(MODELS / "control" / "fig6_26.toml")}
+    ctrl = controller_from_table(t, scn, FLOTOR, 500.0)
+    assert ctrl.name == "rcc:fig6_26"
+    with pytest.raises(ModelFileError, match="Hz"):
+        controller_from_table(t, scn, FLOTOR, 1000.0)
+    with pytest.raises(ModelFileError, match="unknown key"):
+        controller_from_table({**t, "gain": 1}, scn, FLOTOR, 500.0)
+
+
+def test_attitude_law_takes_short_way() -> None:
+    """q and -q are the same attitude: the law gives the same wrench."""
+    prm = pack_params([0.01, 0, 0], _gains())
+    q = np.asarray(quat_multiply([1, 0, 0, 0], [0.99, 0.1, 0.05, 0.0]))
+    q = q / np.linalg.norm(q)
+    a = rcc_law(FLOTOR.theta, prm, [0, 0, 0], [0, 0, 0], q, [0.1, 0, 0], [0, 0, 0], [1, 0, 0, 0], G)[0]
+    b = rcc_law(FLOTOR.theta, prm, [0, 0, 0], [0, 0, 0], -q, [0.1, 0, 0], [0, 0, 0], [1, 0, 0, 0], G)[0]
+    np.testing.assert_allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-14)

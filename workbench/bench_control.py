@@ -1,0 +1,42 @@
+"""RCC control speed: controller step evaluation, closed-loop linearisation, and a simulated second."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from workbench.control import _LoopBuilder, load_control_config, rcc_controller
+from workbench.simulate import Scenario, Simulator
+
+__all__ = ["bench"]
+
+MODELS = Path(__file__).resolve().parents[1] / "models"
+
+
+def bench() -> list[tuple[str, float, str]]:
+    """(name, value, unit) rows: step time, linearisation time, simulation speed (output-corrected source)."""
+    cfg = load_control_config(MODELS / "control" / "fig6_26.toml")
+    ctrl = rcc_controller(cfg)
+    x = ctrl.initial_state
+    t0 = time.perf_counter()
+    n = 200
+    for _ in range(n):
+        _, x, _ = ctrl.step(x, [0, 0, 0], [1, 0, 0, 0], np.zeros(6), 0.0)
+    step_us = (time.perf_counter() - t0) / n * 1e6
+    lb = _LoopBuilder(cfg)
+    t0 = time.perf_counter()
+    for _ in range(5):
+        lb.linearise(cfg.params)
+    lin_ms = (time.perf_counter() - t0) / 5 * 1e3
+    scn = Scenario("bench_rcc", 2.0, cfg.model, ctrl, computation_delay=True)
+    sim = Simulator(scn, compiled=False)
+    t0 = time.perf_counter()
+    sim.run(progress=False)
+    rt = 2.0 / (time.perf_counter() - t0)
+    return [
+        ("rcc controller step (casadi VM, python call)", step_us, "us"),
+        ("rcc sampled-loop linearisation", lin_ms, "ms"),
+        ("rcc simulation speed (output-corrected observer)", rt, "x real time"),
+    ]
