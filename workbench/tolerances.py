@@ -66,3 +66,13 @@ CONFIGURATION_INERTIA_ABS: Final = 2e-6
 ACTUATION_CONDITION_MAX: Final = 1e8
 #: Deviation from unit length accepted in a coil normal read from a file (it is then normalised).
 COIL_NORMAL_NORM: Final = 1e-6
+
+# -- workbench.codegen (appended) --------------------------------------------------------------------------
+#: Largest fraction of random SIL samples left without a bound by a branch choice: a comparison within its
+#: rounding error of the threshold whose other branch gives no finite value (workbench.rounding_error);
+#: such samples are excluded from the single-precision error check.
+CODEGEN_AMBIGUOUS_FRACTION_MAX: Final = 1e-3
+#: Closed loop flown by the single-precision C step: largest deviation of the flotor position from the
+#: double-precision run, m. The position sensor's resolution (16 bits over +-10 mm, 3.05e-7 m): single
+#: precision must not be visible in what the rig can measure.
+CODEGEN_SINGLE_CLOSED_LOOP_POSITION_ABS: Final = 3.05e-7
