@@ -131,6 +131,8 @@ ATTITUDE_SINGULAR_Q0 = 0.1
 _FINITE_LIMIT = 1e300
 #: Frequencies (log-spaced from 0.01 rad/s to Nyquist) at which the loop-at-a-time margins are evaluated.
 MARGIN_GRID_POINTS = 1500
+#: Relative residual at which the Newton search for the closed-loop equilibrium stops.
+EQUILIBRIUM_TOL = 1e-10
 
 
 # ----------------------------------------------------------------------------------------------- gains
@@ -1015,13 +1017,18 @@ class _LoopBuilder:
             zn, y = zn.ravel(), y.ravel()
             # Closed loop u = y: unknowns (z, u); residuals z_next - z and y - u.
             r = np.concatenate([zn - z, y - u])
-            if np.max(np.abs(r)) < 1e-13 * max(1.0, np.max(np.abs(z))):
+            if np.max(np.abs(r)) < EQUILIBRIUM_TOL * max(1.0, np.max(np.abs(z))):
                 break
+        else:
+            raise RuntimeError(
+                f"linearise: no closed-loop equilibrium found near hover in {max_iter} Newton steps "
+                f"(residual {np.max(np.abs(r)):.3g})"
+            )
             Jm = np.block([[A - np.eye(nz), B], [C, D - np.eye(6)]])
             try:
                 step = np.linalg.lstsq(Jm, -r, rcond=None)[0]
-            except np.linalg.LinAlgError:
-                break
+            except np.linalg.LinAlgError as exc:
+                raise RuntimeError(f"linearise: Newton step failed ({exc})") from None
             z, u = z + step[:nz], u + step[nz:]
             q = z[6:10]
             z[6:10] = q / np.linalg.norm(q)

@@ -296,7 +296,7 @@ def max_stable_stiffness(
     distances_m: Any,
     direction: Any = (1, 0, 0),
     rel: float = 0.02,
-    lo: float = 50.0,
+    lo: float = 1000.0,
     hi: float = 2e6,
     builder: _LoopBuilder | None = None,
 ) -> dict[str, list[float]]:
