@@ -162,3 +162,28 @@ def test_excitation_force_point_adds_its_moment():
     np.testing.assert_allclose(moved[:, 3:], at_origin[:, 3:] + np.cross(r, at_origin[:, :3]), atol=1e-15)
     with pytest.raises(ValueError, match="force_point_m"):
         Excitation(0.5, 1e-3, 15.0, force_point_m=(0.0, 1.0))  # type: ignore[arg-type]
+
+
+def test_controller_may_read_the_true_plant_state(flotor):
+    import casadi as ca
+
+    from workbench.controller import PLANT_STATE_INPUT, STEP_INPUTS, STEP_OUTPUTS, ControllerModel
+
+    s, p, q, w, t, x = (
+        ca.SX.sym(n, k) for n, k in (("s", 1), ("p", 3), ("q", 4), ("w", 6), ("t", 1), ("x", 13))
+    )
+    step = ca.Function(
+        "truth",
+        [s, p, q, w, t, x],
+        [ca.SX.zeros(6), s, x[0:6]],
+        [*STEP_INPUTS, PLANT_STATE_INPUT],
+        list(STEP_OUTPUTS),
+    )
+    ctrl = ControllerModel.create("truth", step, np.zeros(1), (("seen", 6),))
+    assert ctrl.uses_plant_state
+    scn = Scenario(
+        "fall", 0.05, flotor, ctrl, sensor=SensorModel(1e-3, 1e-3), initial=InitialState(velocity=np.ones(3))
+    )
+    sig = simulate(scn).signals
+    np.testing.assert_array_equal(sig["ctrl.seen"][:, :3], sig["position"])
+    np.testing.assert_array_equal(sig["ctrl.seen"][:, 3:], sig["velocity"])

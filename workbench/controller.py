@@ -10,6 +10,11 @@ A controller is a discrete-time system run once per control update. Its step is 
   about the origin; it includes any excitation), which observers need;
 * ``wrench`` (6) is the command for ``[t_k, t_(k+1))`` (or one interval later with computation delay);
 * ``signals`` is a column of diagnostics, named by :attr:`ControllerModel.signal_names`.
+
+A controller may take one more input, ``plant_state`` (13: the simulator's true state at ``t_k``, see
+:mod:`workbench.plant`). It exists only in simulation, to fly idealised variants such as the "true
+velocity" source of the RCC study; :attr:`ControllerModel.uses_plant_state` says whether it does, and
+such a controller cannot be exported to a rig.
 """
 
 from __future__ import annotations
@@ -19,9 +24,11 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-__all__ = ["STEP_INPUTS", "STEP_OUTPUTS", "ControllerModel", "zero_controller"]
+__all__ = ["PLANT_STATE_INPUT", "STEP_INPUTS", "STEP_OUTPUTS", "ControllerModel", "zero_controller"]
 
 STEP_INPUTS = ("state", "position", "attitude", "wrench_prev", "t")
+#: The optional simulation-only input (the true plant state).
+PLANT_STATE_INPUT = "plant_state"
 STEP_OUTPUTS = ("wrench", "state_next", "signals")
 
 
@@ -45,7 +52,11 @@ class ControllerModel:
         initial_state: np.ndarray,
         signal_names: tuple[tuple[str, int], ...],
     ) -> ControllerModel:
-        if tuple(step.name_in()) != STEP_INPUTS or tuple(step.name_out()) != STEP_OUTPUTS:
+        names_in = tuple(step.name_in())
+        if (
+            names_in not in (STEP_INPUTS, (*STEP_INPUTS, PLANT_STATE_INPUT))
+            or tuple(step.name_out()) != STEP_OUTPUTS
+        ):
             raise ValueError(
                 f"controller {name}: step must have inputs {STEP_INPUTS} and outputs "
                 f"{STEP_OUTPUTS}, got {step.name_in()} -> {step.name_out()}"
@@ -66,6 +77,11 @@ class ControllerModel:
             )
         x0.setflags(write=False)
         return cls(name, step, x0, tuple(signal_names))
+
+    @property
+    def uses_plant_state(self) -> bool:
+        """Whether the step reads the true plant state (simulation only)."""
+        return bool(self.step.n_in() == len(STEP_INPUTS) + 1)
 
     @property
     def n_state(self) -> int:

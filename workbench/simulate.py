@@ -272,7 +272,8 @@ def build_step(scn: Scenario) -> tuple[ca.Function, list[tuple[str, int]]]:
     noise = ca.SX.sym("noise", 6)
     t = ca.SX.sym("t")
 
-    u_cmd, xc_next, sig_ctrl = ctrl.step(xc, meas[0:3], meas[3:7], u_prev, t)
+    ctrl_args = [xc, meas[0:3], meas[3:7], u_prev, t] + ([xp] if ctrl.uses_plant_state else [])
+    u_cmd, xc_next, sig_ctrl = ctrl.step(*ctrl_args)
     u_applied = (u_hold if scn.computation_delay else u_cmd) + exc
 
     x = xp
