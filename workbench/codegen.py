@@ -1108,18 +1108,18 @@ def run_closed_loop_c(
     """
     from dataclasses import replace
 
-    from workbench.simulate import _environment_samples, _initial_measurement, build_step
+    from workbench.simulate import build_step, environment_samples, initial_measurement, sensor_noise
 
     scn_c = replace(scn, controller=_command_controller())
     step, names = build_step(scn_c)
     seed = scn.seed if seed is None else seed
     N = scn.n_steps
     T = 1.0 / scn.rate_hz
-    noise = np.random.default_rng([seed, 0x5E5]).standard_normal((N + 1, 6))
+    noise = sensor_noise(scn, seed)
     exc = scn.excitation.samples(N, scn.rate_hz) if scn.excitation is not None else np.zeros((N, 6))
-    env = _environment_samples(scn, 0, N).T
+    env = environment_samples(scn, 0, N).T
     xp = scn.initial.vector
-    meas = _initial_measurement(scn, xp, noise[0])
+    meas = initial_measurement(scn, xp, noise[0])
     u_hold, u_prev = np.zeros(6), np.zeros(6)
     instance.reset()
     out: dict[str, list[np.ndarray]] = {

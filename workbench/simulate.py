@@ -316,7 +316,7 @@ def build_step(scn: Scenario) -> tuple[ca.Function, list[tuple[str, int]]]:
     return step, names
 
 
-def _environment_samples(scn: Scenario, k0: int, n: int) -> np.ndarray:
+def environment_samples(scn: Scenario, k0: int, n: int) -> np.ndarray:
     """Open-loop environment wrench per substep for updates ``k0 .. k0+n-1``, shape ``(6 n_sub, n)``."""
     ts = scn.substep_times()
     n_sub = len(ts) - 1
@@ -329,7 +329,13 @@ def _environment_samples(scn: Scenario, k0: int, n: int) -> np.ndarray:
     return out.reshape(n, 6 * n_sub).T
 
 
-def _initial_measurement(scn: Scenario, x0: np.ndarray, noise0: np.ndarray) -> np.ndarray:
+def sensor_noise(scn: Scenario, seed: int | None = None) -> np.ndarray:
+    """The standard-normal sensor-noise draws of a run, shape ``(n_steps + 1, 6)`` (row k: measurement k)."""
+    seed = scn.seed if seed is None else seed
+    return np.random.default_rng([seed, 0x5E5]).standard_normal((scn.n_steps + 1, 6))
+
+
+def initial_measurement(scn: Scenario, x0: np.ndarray, noise0: np.ndarray) -> np.ndarray:
     """Measurement at t_0 (no skew: there is no earlier motion), with noise and quantisation."""
     xs = ca.SX.sym("x", N_STATE)
     ns = ca.SX.sym("n", 6)
@@ -401,14 +407,14 @@ class Simulator:
         seed = scn.seed if seed is None else seed
         N = scn.n_steps
         T = 1.0 / scn.rate_hz
-        noise = np.random.default_rng([seed, 0x5E5]).standard_normal((N + 1, 6))
+        noise = sensor_noise(scn, seed)
         exc = scn.excitation.samples(N, scn.rate_hz) if scn.excitation is not None else np.zeros((N, 6))
         if exc.shape != (N, 6):
             raise ValueError(f"excitation: expected shape {(N, 6)}, got {exc.shape}")
         x0 = scn.initial.vector
         accum = [
             x0,
-            _initial_measurement(scn, x0, noise[0]),
+            initial_measurement(scn, x0, noise[0]),
             scn.controller.initial_state,
             np.zeros(6),
             np.zeros(6),
@@ -421,7 +427,7 @@ class Simulator:
                 _, trigger, args, res = self._chunk(n)
                 for i in range(5):
                     args[i][...] = accum[i]
-                args[5][...] = _environment_samples(scn, k0, n).T
+                args[5][...] = environment_samples(scn, k0, n).T
                 args[6][...] = exc[k0 : k0 + n]
                 args[7][...] = noise[k0 + 1 : k0 + n + 1]
                 args[8][:, 0] = (k0 + np.arange(n)) * T
