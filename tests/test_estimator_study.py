@@ -1,4 +1,4 @@
-"""The estimator study: settling-time metric and the full quick run (slow)."""
+"""The estimator study: settling-time metric, the shared sensor file, and the full quick run (slow)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.estimator_study import run_study, settling_time
+from workbench.estimator_study import SENSOR_FILES, load_sensor_file, run_study, settling_time
+from workbench.model_files import ModelFileError
+from workbench.report_section import read_section
+from workbench.scenario import load_scenario
 
 
 def test_settling_time_of_a_first_order_step() -> None:
@@ -19,15 +22,59 @@ def test_settling_time_of_a_first_order_step() -> None:
     assert settling_time(t, np.zeros_like(t), 0.2, 1.0, 0.02) == np.inf
 
 
+def test_thesis_sensor_file_matches_the_calibrated_identification_scenario(models_dir: Path) -> None:
+    """One sensor model: models/sensors/thesis.toml is the identification stage's calibrated noise level."""
+    thesis = load_sensor_file(models_dir / "sensors" / "thesis.toml")
+    assert (thesis.position_noise_m, thesis.attitude_noise_rad) == (7.71e-6, 7.70e-7)
+    assert thesis.ad_skew and thesis.position_quantum_m == 0 and thesis.attitude_quantum_rad == 0
+    assert load_scenario(models_dir / "scenarios" / "identification_flotor.toml").sensor == thesis
+    for path in sorted((models_dir / "scenarios").glob("estimator_*.toml")):
+        assert load_scenario(path).sensor == thesis, path.name
+    assert [label for label, _ in SENSOR_FILES] == ["thesis", "16-bit"]
+
+
+def test_sensor_file_errors_name_the_field(tmp_path: Path) -> None:
+    p = tmp_path / "s.toml"
+    p.write_text("[sensor]\nposition_noise_m = 1e-6\nattitude_noise_rad = 1e-6\nposition_quantum_m = 0.0\n")
+    with pytest.raises(ModelFileError, match="attitude_quantum_rad"):
+        load_sensor_file(p)
+    p.write_text(
+        "[sensor]\nposition_noise_m = -1e-6\nattitude_noise_rad = 1e-6\nposition_quantum_m = 0.0\n"
+        "attitude_quantum_rad = 0.0\nad_skew = true\n"
+    )
+    with pytest.raises(ModelFileError, match="position_noise_m"):
+        load_sensor_file(p)
+
+
+CLAIMS = (
+    "Force estimator poles at -200 +- 100i",
+    "Orientation gains give the same poles (small-angle, J = 0.9 g m^2 I)",
+    "Largest measurable torque kp/2",
+    "Corrected observer gives lower noise than numerical differentiation",
+)
+
+
 @pytest.mark.slow
-def test_quick_study_writes_table_and_meets_steady_state(tmp_path: Path) -> None:
+def test_quick_study_writes_table_section_and_meets_steady_state(tmp_path: Path) -> None:
     res = run_study(tmp_path, quick=True)
     for name in res["figures"]:
         assert (tmp_path / name).stat().st_size > 0
     table = json.loads((tmp_path / "estimator_table.json").read_text())
-    assert table["acceptance"]["steady_state_pass"] is True
+    assert table["acceptance"]["thesis"]["steady_state_pass"] is True
     assert (tmp_path / "estimator_table.md").read_text().startswith("# Estimator comparison")
+    sec = read_section(tmp_path / "section.json")
+    assert sec.key == "estimators" and sec.quick is True
+    assert "QUICK RUN" in sec.blocks[0].text
+    claims = {c.claim: c for c in sec.claims}
+    assert set(CLAIMS) <= set(claims)
+    assert claims[CLAIMS[0]].verdict == "confirmed"
+    # derived small-angle torque poles -125 +- 183.7i differ from the position poles -200 +- 100i
+    assert claims[CLAIMS[1]].verdict == "refuted"
+    assert {b.path for b in sec.blocks if b.kind == "figure"} == set(res["figures"])
     obs = res["table"]["observer"]
+    # thesis sensor: attitude output correction reaches the 10x cut, and beats raw differentiation on noise
     out = res["table"]["output-corrected (5.92/5.93)"]
-    assert out["velocity_rms_contact_m_s"] < obs["velocity_rms_contact_m_s"] / 10
+    assert out["omega_rms_contact_rad_s"] < obs["omega_rms_contact_rad_s"] / 10
+    raw = res["table"]["numerical differentiation (raw backward difference)"]
+    assert out["velocity_noise_m_s"] < raw["velocity_noise_m_s"]
     assert res["analysis"]["same_poles_claim_holds"] is False

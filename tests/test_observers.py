@@ -111,7 +111,7 @@ def test_cf4_converges_at_fourth_order(model: EstimatorModel) -> None:
         f = build_torque_update(model.with_config(substeps=sub))
         return np.array(f(x0[19:], q1, w, np.zeros(3))[0]).ravel()[:7]
 
-    ref = step(64)
+    ref = step(16)  # its own error is 256x below step(4)'s: it barely moves the measured ratios
     errs = [np.linalg.norm(step(s) - ref) for s in (1, 2, 4)]
     assert errs[0] / errs[1] > 12 and errs[1] / errs[2] > 12
     assert abs(np.linalg.norm(step(1)[:4]) - 1) < 1e-12

@@ -36,7 +36,17 @@ import scipy.signal
 
 from workbench.model_files import get_float, get_int, read_toml, require_keys
 from workbench.observers import _cf4
-from workbench.quaternion import quat_conjugate, quat_exp, quat_log, quat_multiply, rotation_matrix
+from workbench.quaternion import (
+    batch_conjugate,
+    batch_exp,
+    batch_log,
+    batch_multiply,
+    batch_rotation_matrices,
+    quat_conjugate,
+    quat_exp,
+    quat_multiply,
+    rotation_matrix,
+)
 from workbench.rigid_body import FlotorParams, inv3
 from workbench.units import GRAVITY
 
@@ -144,7 +154,7 @@ def _log_arrays(signals: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarr
 
 
 def _rotations(Q: np.ndarray) -> np.ndarray:
-    return np.array([np.asarray(rotation_matrix(q)) for q in Q])
+    return batch_rotation_matrices(Q)
 
 
 def _body_wrench_to_com_inertial(
@@ -183,11 +193,9 @@ def _differences(P: np.ndarray, Q: np.ndarray, flotor: FlotorParams, dt: float) 
     v[1:] = np.diff(pc, axis=0) / dt
     w = np.zeros((P.shape[0], 3))
     q_mid = Q.copy()
-    for k in range(1, P.shape[0]):
-        dq = np.asarray(quat_multiply(Q[k], quat_conjugate(Q[k - 1])))
-        phi = np.asarray(quat_log(dq))
-        w[k] = phi / dt
-        q_mid[k] = np.asarray(quat_multiply(quat_exp(0.5 * phi), Q[k - 1]))
+    phi = batch_log(batch_multiply(Q[1:], batch_conjugate(Q[:-1])))
+    w[1:] = phi / dt
+    q_mid[1:] = batch_multiply(batch_exp(0.5 * phi), Q[:-1])
     return {"v_com": v, "omega": w, "q_mid": q_mid, "R": Rs}
 
 
@@ -417,25 +425,26 @@ def kalman_filter(
     Pa = np.diag([r_th] * 3 + [(1e-4) ** 2] * 3 + [1e-2] * 3)
     t_est = np.zeros((n, 3))
     w_est = np.zeros((n, 3))
+    eye9 = np.eye(9)
+    Jc = flotor.inertia_com  # a computed property: hoisted out of the loop
     for k in range(n):
-        z = np.asarray(quat_log(quat_multiply(Q[k], quat_conjugate(qn))))
+        z = batch_log(batch_multiply(Q[k], batch_conjugate(qn)))
         S3 = Ha @ Pa @ Ha.T + r_th * np.eye(3)
         Kg9 = np.linalg.solve(S3.T, Ha @ Pa.T).T
         dx = Kg9 @ z
-        qn = np.asarray(quat_multiply(quat_exp(dx[0:3]), qn))
+        qn = batch_multiply(batch_exp(dx[0:3]), qn)
         qn /= np.linalg.norm(qn)
         hn = hn + dx[3:6]
         tn = tn + dx[6:9]
-        IKH9 = np.eye(9) - Kg9 @ Ha
+        IKH9 = eye9 - Kg9 @ Ha
         Pa = IKH9 @ Pa @ IKH9.T + r_th * Kg9 @ Kg9.T
-        Rn = np.asarray(rotation_matrix(qn))
+        Rn = batch_rotation_matrices(qn)
         t_est[k] = tn
-        w_est[k] = np.linalg.solve(Rn @ flotor.inertia_com @ Rn.T, hn)
+        w_est[k] = np.linalg.solve(Rn @ Jc @ Rn.T, hn)
         qn_d, hn_d, F = pred(qn, hn, tn, t_app[k])
-        qn = np.array(qn_d).ravel()
-        hn = np.array(hn_d).ravel()
-        F = np.array(F)
-        Pa = F @ Pa @ F.T + Qa
+        qn = np.asarray(qn_d).ravel()
+        hn = np.asarray(hn_d).ravel()
+        Pa = np.asarray(F) @ Pa @ np.asarray(F).T + Qa
     v_o = v_est - np.cross(w_est, np.einsum("kij,j->ki", Rs, flotor.com))
     return {
         "wrench_est": _to_origin_body(f_est, t_est, Rs, flotor.com),

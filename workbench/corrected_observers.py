@@ -28,10 +28,13 @@ from workbench.observers import (
     TORQUE_STATE,
     EstimatorModel,
     _assemble_outputs,
+    _mapaccum,
     _size,
     build_force_update,
     build_torque_update,
+    cached_function,
     initial_state,
+    model_key,
 )
 from workbench.quaternion import rotation_matrix
 from workbench.rigid_body import inv3
@@ -166,7 +169,8 @@ def run_corrected(
     Returns one row per sample: ``wrench_est`` (N, 6) and, each (N, 3), ``velocity``,
     ``velocity_output_corrected``, ``velocity_input_corrected``, ``omega_body``,
     ``omega_body_output_corrected``,
-    ``omega_body_input_corrected``; ``flags`` (N, 4).
+    ``omega_body_input_corrected``; ``flags`` (N, 4); ``state_after`` (N, 2 x 42: both observers' states
+    after each update, first observer first, laid out as in :func:`workbench.observers.run_estimator`).
     """
     P = np.asarray(signals["position_measured"], dtype=float)
     Q = np.asarray(signals["attitude_measured"], dtype=float)
@@ -174,9 +178,13 @@ def run_corrected(
     n = P.shape[0]
     if P.shape != (n, 3) or Q.shape != (n, 4) or W.shape != (n, 6):
         raise ValueError(f"run_corrected: expected (N,3), (N,4), (N,6), got {P.shape}, {Q.shape}, {W.shape}")
-    fun = build_corrected_update(model, sign_mode=sign_mode)
+    fun = cached_function(
+        ("corrected_update", *model_key(model), sign_mode),
+        lambda: build_corrected_update(model, sign_mode=sign_mode),
+    )
     k0 = int(np.argmax(np.all(np.isfinite(P), axis=1) & np.all(np.isfinite(Q), axis=1)))
     x1 = initial_state(model, P[k0], Q[k0], W[k0])
-    res = fun.mapaccum("corrected_run", n)(np.concatenate([x1, x1]), P.T, Q.T, W.T)
-    names = fun.name_out()
-    return {name: np.array(res[i]).T for i, name in enumerate(names) if name != "state_next"}
+    res = _mapaccum(fun, n)(np.concatenate([x1, x1]), P.T, Q.T, W.T)
+    out = {name: np.array(res[i]).T for i, name in enumerate(fun.name_out()) if name != "state_next"}
+    out["state_after"] = np.array(res[0]).T
+    return out

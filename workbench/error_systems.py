@@ -749,7 +749,7 @@ def compare_error_systems(derived: ErrorSystem, printed: ErrorSystem) -> list[Di
                 )
             )
     for dfc in diffs:
-        log.info("derived vs printed: %s", dfc)
+        log.debug("derived vs printed: %s", dfc)
     return diffs
 
 

@@ -69,10 +69,12 @@ __all__ = [
     "build_estimator_update",
     "build_force_update",
     "build_torque_update",
+    "cached_function",
     "force_discretisation",
     "force_observer_ode",
     "initial_state",
     "load_observer_config",
+    "model_key",
     "run_estimator",
     "torque_observer_ode",
     "unpack_state",
@@ -702,8 +704,25 @@ def initial_state(
     return np.concatenate([xf, xt])
 
 
+#: Built update Functions and their accumulated maps, keyed by the model (building the CF4 expression graph
+#: costs far more than evaluating it over a log, and studies run the same model over many logs).
+_FUNCTION_CACHE: dict[tuple[Any, ...], ca.Function] = {}
+
+
+def model_key(model: EstimatorModel) -> tuple[Any, ...]:
+    """A hashable key of an :class:`EstimatorModel` (body parameters and configuration)."""
+    return (model.flotor.theta.tobytes(), model.config)
+
+
+def cached_function(key: tuple[Any, ...], build: Any) -> ca.Function:
+    """``build()`` once per ``key`` (kept for the process; the Functions are immutable)."""
+    if key not in _FUNCTION_CACHE:
+        _FUNCTION_CACHE[key] = build()
+    return _FUNCTION_CACHE[key]
+
+
 def _mapaccum(fun: ca.Function, n: int) -> ca.Function:
-    return fun.mapaccum(f"{fun.name()}_run", n)
+    return cached_function(("mapaccum", fun.name(), id(fun), n), lambda: fun.mapaccum(f"{fun.name()}_run", n))
 
 
 def run_estimator(
@@ -731,7 +750,10 @@ def run_estimator(
     n = P.shape[0]
     if P.shape != (n, 3) or Q.shape != (n, 4) or W.shape != (n, 6):
         raise ValueError(f"run_estimator: expected (N,3), (N,4), (N,6), got {P.shape}, {Q.shape}, {W.shape}")
-    fun = build_estimator_update(model, sign_mode=sign_mode)
+    fun = cached_function(
+        ("estimator_update", *model_key(model), sign_mode),
+        lambda: build_estimator_update(model, sign_mode=sign_mode),
+    )
     if x0 is None:
         k0 = int(np.argmax(np.all(np.isfinite(P), axis=1) & np.all(np.isfinite(Q), axis=1)))
         x0 = initial_state(model, P[k0], Q[k0], W[k0], attitude_error)
