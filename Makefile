@@ -19,7 +19,7 @@ endif
 SRC    := $(wildcard workbench/*.py workbench/*/*.py)
 FLOTOR := models/flotor.toml
 
-.PHONY: all venv deps test test-slow lint bench simulate report clean
+.PHONY: all venv deps test test-slow lint bench simulate estimators bench-lite report clean
 
 all: report
 
@@ -56,7 +56,7 @@ bench: $(STAMP)
 
 # ---- stages -------------------------------------------------------------------------------------------
 
-$(B)/simulate/pid_hover.npz: models/scenarios/pid_hover.toml $(FLOTOR) $(SRC) $(STAMP)
+$(B)/simulate/pid_hover.npz: models/scenarios/pid_hover.toml models/sensors/thesis.toml $(FLOTOR) $(SRC) $(STAMP)
 	$(PY) -m workbench simulate models/scenarios/pid_hover.toml --out $(B)/simulate/pid_hover --no-csv
 
 $(B)/flotor/section.json: $(B)/simulate/pid_hover.npz models/actuation.toml
@@ -69,7 +69,13 @@ $(B)/bench/section.json: $(SRC) $(STAMP)
 
 bench-lite: $(B)/bench/section.json
 
-SECTIONS := $(B)/flotor/section.json $(B)/bench/section.json
+$(B)/estimators/section.json: models/observers.toml $(wildcard models/scenarios/estimator_*.toml) \
+		models/sensors/thesis.toml models/simulation_flotor.toml $(SRC) $(STAMP)
+	$(PY) -m workbench.estimator_study $(B)/estimators $(QFLAG)
+
+estimators: $(B)/estimators/section.json
+
+SECTIONS := $(B)/flotor/section.json $(B)/estimators/section.json $(B)/bench/section.json
 
 $(B)/report/report.html: $(SECTIONS) $(SRC)
 	$(PY) -m workbench.report $(B) $(B)/report $(QFLAG)

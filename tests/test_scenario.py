@@ -12,7 +12,7 @@ from workbench.scenario import load_scenario
 def test_builtin_scenario_loads_with_its_settings(models_dir):
     scn = load_scenario(models_dir / "scenarios" / "pid_hover.toml")
     assert scn.name == "pid_hover" and scn.rate_hz == 500.0 and scn.computation_delay
-    assert scn.sensor.ad_skew and scn.sensor.position_noise_m == 1e-6
+    assert scn.sensor.ad_skew and scn.sensor.position_noise_m == 7.71e-6  # models/sensors/thesis.toml
     assert scn.controller.name == "pid" and len(scn.environment) == 1
     assert scn.flotor.mass == pytest.approx(0.604)
 
@@ -80,3 +80,13 @@ def test_full_featured_scenario(tmp_path, models_dir):
     )
     scn = load_scenario(write(tmp_path, models_dir, text))
     assert scn.contact is not None and np.allclose(scn.contact.normal, [0, 0, 1])
+
+
+def test_sensor_may_name_a_shared_model_file_but_not_mix_it(tmp_path, models_dir):
+    (tmp_path / "sensors").mkdir()
+    shutil.copy(models_dir / "sensors" / "thesis.toml", tmp_path / "sensors" / "thesis.toml")
+    scn = load_scenario(write(tmp_path, models_dir, BASE + '[sensor]\nmodel = "sensors/thesis.toml"\n'))
+    assert scn.sensor.attitude_noise_rad == 7.7e-7 and scn.sensor.ad_skew
+    mixed = BASE + '[sensor]\nmodel = "sensors/thesis.toml"\nad_skew = false\n'
+    with pytest.raises(ModelFileError, match=r"\[sensor\] has unknown key\(s\) ad_skew"):
+        load_scenario(write(tmp_path, models_dir, mixed))

@@ -51,7 +51,7 @@ from workbench.baselines import (
     numerical_differentiation,
 )
 from workbench.corrected_observers import run_corrected, velocity_error_transfers
-from workbench.model_files import ModelFileError, get_bool, get_float, read_toml, require_keys
+from workbench.model_files import ModelFileError, read_toml, require_keys
 from workbench.observers import (
     FLAG_NAMES,
     EstimatorModel,
@@ -63,7 +63,7 @@ from workbench.observers import (
 from workbench.quaternion import batch_conjugate, batch_log, batch_multiply, batch_rotation_matrices
 from workbench.report_section import Block, Claim, Section, Verdict, file_sha256, write_section
 from workbench.rigid_body import load_flotor
-from workbench.sensor import SensorModel
+from workbench.sensor import load_sensor_file
 from workbench.simulate import load_scenario, simulate
 from workbench.tolerances import ESTIMATE_STEADY_STATE_REL, SETTLING_BAND_REL
 
@@ -99,23 +99,6 @@ def settling_time(t: np.ndarray, y: np.ndarray, t_step: float, final: float, ban
     if last >= len(t) - 1:
         return math.inf
     return float(t[last + 1] - t_step)
-
-
-def load_sensor_file(path: str | Path) -> SensorModel:
-    """Read a shared sensor model (``models/sensors/*.toml``): one ``[sensor]`` table, every field required.
-
-    The keys are those of a scenario's ``[sensor]`` table (``position_noise_m``, ``attitude_noise_rad``,
-    ``position_quantum_m``, ``attitude_quantum_rad`` in m and rad, ``ad_skew``) plus an optional ``source``.
-    """
-    doc = read_toml(path)
-    require_keys(doc, path=path, name="", required=("sensor",))
-    t = doc["sensor"]
-    keys = ("position_noise_m", "attitude_noise_rad", "position_quantum_m", "attitude_quantum_rad")
-    require_keys(t, path=path, name="sensor", required=(*keys, "ad_skew"), optional=("source",))
-    v = [get_float(t, k, path=path, name="sensor", nonnegative=True) for k in keys]
-    return SensorModel(
-        v[0], v[1], v[2], v[3], ad_skew=get_bool(t, "ad_skew", path=path, name="sensor", default=False)
-    )
 
 
 #: Scenarios of the full study, and those re-run with the second sensor (the acceptance figures need them).

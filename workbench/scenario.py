@@ -18,7 +18,8 @@ Format (paths are relative to the scenario file; every key is checked, unknown k
     attitude = [1, 0, 0, 0]
     omega_body_rad_s = [0, 0, 0]
 
-    [sensor]                     # optional; zeros and false switch each effect off
+    [sensor]                     # optional; zeros and false switch each effect off;
+    # or, instead of the figures, model = "../sensors/thesis.toml" (a shared sensor model)
     position_noise_m = 1e-5
     attitude_noise_rad = 1e-5
     position_quantum_m = 3e-7
@@ -81,7 +82,8 @@ from workbench.model_files import (
 )
 from workbench.pid import PIDGains, pid_controller
 from workbench.rigid_body import FlotorParams, load_flotor
-from workbench.simulate import Excitation, InitialState, Scenario, SensorModel
+from workbench.sensor import load_sensor_file, sensor_from_table
+from workbench.simulate import Excitation, InitialState, Scenario
 
 __all__ = ["load_scenario"]
 
@@ -244,16 +246,12 @@ def load_scenario(path: str | Path) -> Scenario:
     )
 
     sen = doc.get("sensor", {})
-    keys = ("position_noise_m", "attitude_noise_rad", "position_quantum_m", "attitude_quantum_rad")
-    require_keys(sen, path=path, name="sensor", required=(), optional=(*keys, "ad_skew"))
-    noise = [get_float(sen, k, path=path, name="sensor", default=0.0, nonnegative=True) for k in keys]
-    sensor = SensorModel(
-        noise[0],
-        noise[1],
-        noise[2],
-        noise[3],
-        ad_skew=get_bool(sen, "ad_skew", path=path, name="sensor", default=False),
-    )
+    if isinstance(sen, dict) and "model" in sen:
+        # A shared sensor model (models/sensors/*.toml) instead of inline figures.
+        require_keys(sen, path=path, name="sensor", required=("model",))
+        sensor = load_sensor_file((path.parent / get_str(sen, "model", path=path, name="sensor")).resolve())
+    else:
+        sensor = sensor_from_table(sen, path=path)
 
     controller = _controller(doc.get("controller", {"type": "none"}), path, plant, rate)
     environment = _environment(doc.get("environment", []), path)

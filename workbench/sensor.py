@@ -16,14 +16,19 @@ is switchable (a zero noise or quantum switches it off; ``ad_skew = False`` samp
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from workbench.model_files import get_bool, get_float, read_toml, require_keys
 from workbench.quaternion import quat_conjugate, quat_exp, quat_log, quat_multiply
 
-__all__ = ["SKEW_OFFSETS_S", "SensorModel"]
+__all__ = ["SENSOR_KEYS", "SKEW_OFFSETS_S", "SensorModel", "load_sensor_file", "sensor_from_table"]
+
+#: The numeric keys of a ``[sensor]`` table (m and rad); ``ad_skew`` is the boolean one.
+SENSOR_KEYS = ("position_noise_m", "attitude_noise_rad", "position_quantum_m", "attitude_quantum_rad")
 
 #: Age of each pose coordinate (x, y, z, rx, ry, rz) at the sample instant with A/D skew on, s.
 SKEW_OFFSETS_S = tuple((5 - j) * 100e-6 for j in range(6))
@@ -79,3 +84,23 @@ class SensorModel:
             r = quat_log(q)
             q = quat_exp(self.attitude_quantum_rad * ca.floor(r / self.attitude_quantum_rad + 0.5))
         return pos, q
+
+
+def sensor_from_table(
+    t: Any, *, path: str | Path, name: str = "sensor", require_all: bool = False
+) -> SensorModel:
+    """A :class:`SensorModel` from a parsed ``[sensor]`` table (absent numbers are 0 unless required)."""
+    required = (*SENSOR_KEYS, "ad_skew") if require_all else ()
+    optional = ("source",) if require_all else (*SENSOR_KEYS, "ad_skew", "source")
+    require_keys(t, path=path, name=name, required=required, optional=optional)
+    v = [get_float(t, k, path=path, name=name, default=0.0, nonnegative=True) for k in SENSOR_KEYS]
+    return SensorModel(
+        v[0], v[1], v[2], v[3], ad_skew=get_bool(t, "ad_skew", path=path, name=name, default=False)
+    )
+
+
+def load_sensor_file(path: str | Path) -> SensorModel:
+    """Read a shared sensor model (``models/sensors/*.toml``): one ``[sensor]`` table, all fields given."""
+    doc = read_toml(path)
+    require_keys(doc, path=path, name="", required=("sensor",))
+    return sensor_from_table(doc["sensor"], path=path, require_all=True)
