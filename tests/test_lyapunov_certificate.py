@@ -104,3 +104,29 @@ def test_multiplier_gram_is_shifted_when_needed() -> None:
     cert = validate(prog, dataclasses.replace(sol, gram_values=tuple(grams)))
     assert cert.proved
     assert cert.checks[0].shift > 0 and cert.gram_values[block.index][0, 0] > 0
+
+
+def test_lmi_constraints_are_validated_not_trusted() -> None:
+    """An LMI the solver only meets on its boundary, or a tampered value, is never 'proved'."""
+    p = np.array([[2.0, 0.5], [0.5, 1.0]])
+    lam_max = float(np.linalg.eigvalsh(p)[-1])
+
+    def program() -> tuple[SOSProgram, object]:
+        prog = SOSProgram(1)
+        y = prog.new_free(1)
+        prog.add_lmi(-p, [(y, [np.eye(2)])])  # y I - P >= 0
+        return prog, y
+
+    prog, y = program()
+    prog.set_objective("min", [(y, [1.0])])
+    sol = prog.solve()
+    assert sol.solved
+    # At the optimum y = lambda_max the LMI is singular: it cannot be verified positive definite.
+    assert validate(prog, sol).status == "numerical"
+    assert "LMI 0" in validate(prog, sol).reason
+    # Strictly inside: proved; a tampered value below lambda_max: numerical, whatever the solver said.
+    inside = dataclasses.replace(sol, free_values=np.array([lam_max + 0.1]))
+    assert validate(prog, inside).status == "proved"
+    tampered = dataclasses.replace(sol, free_values=np.array([lam_max - 1e-9]))
+    cert = validate(prog, tampered)
+    assert cert.status == "numerical" and "LMI 0" in cert.reason

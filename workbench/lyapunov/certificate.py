@@ -34,7 +34,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -330,6 +330,14 @@ def validate(program: SOSProgram, solution: SOSSolution, description: str = "") 
         if not (value.exact and all(t.multiplier.exact for t in con.expr.gram_terms)):
             ok = False
             reasons.append(f"{con.name}: input coefficients were rounded (irrational constants)")
+    # LMI constraints F0 + sum y_k F_k >= 0: evaluated exactly at the (exact) free values, rounded once,
+    # and accepted only if verifiably positive definite with the rounding absorbed.
+    for i, (f0, terms) in enumerate(program.lmis):
+        lmi_ok, lmi_check = _validate_lmi(i, f0, terms, exact_free)
+        checks.append(lmi_check)
+        if not lmi_ok:
+            ok = False
+            reasons.append(lmi_check.reason)
     if ok:
         log.debug("certificate proved: %s", description)
     return Certificate(
@@ -343,6 +351,36 @@ def validate(program: SOSProgram, solution: SOSSolution, description: str = "") 
         description=description,
         exact_free_values=tuple(exact_free),
     )
+
+
+def _validate_lmi(
+    index: int, f0: npt.NDArray[np.float64], terms: Any, free: list[Fraction]
+) -> tuple[bool, GramCheck]:
+    """Check one LMI of the program exactly: ``F = F0 + sum_k y_k F_k`` must be positive definite.
+
+    ``F`` is summed in exact fractions (its data are binary floats, the free values exact), symmetrised,
+    rounded once to float64 (at most half an ulp per entry), and accepted iff it is verifiably positive
+    definite with that rounding (Frobenius bound) as the margin ``tau``.
+    """
+    n = f0.shape[0]
+    exact = [[Fraction(float(f0[r, c])) for c in range(n)] for r in range(n)]
+    for block, mats in terms:
+        for k, mk in enumerate(mats):
+            yk = free[block.start + k]
+            if yk == 0:
+                continue
+            for r in range(n):
+                for c in range(n):
+                    if mk[r, c] != 0:
+                        exact[r][c] += yk * Fraction(float(mk[r, c]))
+    sym = [[(exact[r][c] + exact[c][r]) / 2 for c in range(n)] for r in range(n)]
+    F = np.array([[float(v) for v in row] for row in sym])
+    tau = float(np.sqrt(np.sum((np.spacing(np.abs(F)) / 2) ** 2)))
+    eig = float(np.linalg.eigvalsh(F)[0]) if n else math.inf
+    passed = n == 0 or verified_positive_definite(F, tau)
+    reason = "" if passed else f"LMI {index}: min eig {eig:.3g} not verifiably > rounding bound {tau:.2g}"
+    allowance = cholesky_error_allowance(F, tau) if n else 0.0
+    return passed, GramCheck(f"lmi_{index}", n, eig, tau, allowance, 0.0, passed, reason)
 
 
 def _solve_exact(rows: list[list[Fraction]], rhs: list[Fraction]) -> list[Fraction] | None:
