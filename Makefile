@@ -19,7 +19,7 @@ endif
 SRC    := $(wildcard workbench/*.py workbench/*/*.py)
 FLOTOR := models/flotor.toml
 
-.PHONY: all venv deps test test-slow lint bench simulate estimators bench-lite report clean
+.PHONY: all venv deps test test-slow lint bench simulate estimators verify bench-lite report clean
 
 all: report
 
@@ -75,7 +75,13 @@ $(B)/estimators/section.json: models/observers.toml $(wildcard models/scenarios/
 
 estimators: $(B)/estimators/section.json
 
-SECTIONS := $(B)/flotor/section.json $(B)/estimators/section.json $(B)/bench/section.json
+$(B)/proofs/section.json: $(wildcard proofs/*.py) models/observers.toml $(SRC) $(STAMP)
+	$(PY) -m workbench verify --out $(B)/proofs
+
+verify: $(B)/proofs/section.json
+
+SECTIONS := $(B)/flotor/section.json $(B)/estimators/section.json $(B)/proofs/section.json \
+	$(B)/bench/section.json
 
 $(B)/report/report.html: $(SECTIONS) $(SRC)
 	$(PY) -m workbench.report $(B) $(B)/report $(QFLAG)

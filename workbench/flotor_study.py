@@ -50,7 +50,7 @@ def flotor_section(result_path: Path, scenario_path: Path, out_dir: Path) -> Sec
     f = scn.flotor
     sen = scn.sensor
     half = len(t) // 2
-    rows = (
+    rows: tuple[tuple[str, str], ...] = (
         ("mass", f"{f.mass:.4g} kg"),
         ("centre of mass", f"{np.round(f.com / CM, 3).tolist()} cm (body frame)"),
         ("inertia about o_F, diagonal", f"{np.round(np.diag(f.inertia) / G_M2, 4).tolist()} g m^2"),
