@@ -76,3 +76,7 @@ CODEGEN_AMBIGUOUS_FRACTION_MAX: Final = 1e-3
 #: double-precision run, m. The position sensor's resolution (16 bits over +-10 mm, 3.05e-7 m): single
 #: precision must not be visible in what the rig can measure.
 CODEGEN_SINGLE_CLOSED_LOOP_POSITION_ABS: Final = 3.05e-7
+
+# -- workbench.torque_atlas (appended) ---------------------------------------------------------------------
+#: Atlas: distance (scaled units) from an unstable equilibrium at which a simulated state counts as converged.
+ATLAS_CONVERGED_DISTANCE: Final = 1e-3
