@@ -9,9 +9,12 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from workbench.actuation import load_actuation
 from workbench.control import (
     RCCConfig,
     RCCGains,
+    WrenchLimits,
+    _LoopBuilder,
     analyse_closed_loop,
     build_rcc_step,
     check_config,
@@ -23,12 +26,14 @@ from workbench.control import (
     pack_params,
     rcc_controller,
     rcc_law,
+    spectral_radius,
 )
 from workbench.model_files import ModelFileError
 from workbench.observers import load_observer_config
 from workbench.plant import state_derivative
 from workbench.quaternion import quat_multiply, random_unit_quaternions, rotation_matrix
-from workbench.rigid_body import load_flotor
+from workbench.rigid_body import FlotorParams, load_flotor
+from workbench.simulate import InitialState, Scenario, Simulator
 from workbench.tolerances import EXACT_ABS, EXACT_REL
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
@@ -136,12 +141,85 @@ def test_controller_holds_hover_and_emits_signals(source: str) -> None:
     assert float(np.array(sig2).ravel()[-3]) == 1.0
 
 
-def test_true_source_needs_plant_state() -> None:
+def test_true_source_reads_plant_state_and_holds_hover() -> None:
     cfg = RCCConfig("t", FLOTOR, np.zeros(3), _gains(), velocity_source="true")
-    with pytest.raises(ValueError, match="plant state"):
-        rcc_controller(cfg)
+    ctrl = rcc_controller(cfg)
+    assert ctrl.uses_plant_state
     step, _, _ = build_rcc_step(cfg, true_velocity=True)
     assert "velocity" in step.name_in()
+    # The velocity it uses is the plant state's: a plant moving at 1 cm/s along x gets damped.
+    xp = np.array([0, 0, 0, 0.01, 0, 0, 1, 0, 0, 0, 0, 0, 0.0])
+    u, _, sig = ctrl.step(ctrl.initial_state, [0, 0, 0], [1, 0, 0, 0], np.zeros(6), 0.0, xp)
+    names = [n for n, _ in ctrl.signal_names]
+    i = sum(k for n, k in ctrl.signal_names[: names.index("velocity")])
+    np.testing.assert_allclose(np.array(sig).ravel()[i : i + 3], [0.01, 0, 0])
+    np.testing.assert_allclose(float(np.array(u)[0, 0]), -FLOTOR.mass * _gains().kv1[0, 0] * 0.01, rtol=1e-9)
+    scn = Scenario(
+        "true_hover",
+        0.4,
+        FLOTOR,
+        ctrl,
+        computation_delay=True,
+        initial=InitialState(position=np.array([1e-4, 0, 0])),
+    )
+    res = Simulator(scn, compiled=False).run(progress=False)
+    e = res.signals["ctrl.remote_centre_error"]
+    assert np.abs(e[-50:]).max() < 0.1 * np.abs(e[:5]).max()
+
+
+def test_model_error_equilibrium_for_every_source() -> None:
+    """With a wrong mass and inertia the observers see a constant "environment" wrench: an equilibrium near
+    hover exists for every source; the corrected velocities vanish there, the uncorrected one is biased."""
+    m = FLOTOR.mass * 1.1
+    cx = np.cross(np.eye(3), FLOTOR.com)
+    wrong = FlotorParams.create(m, FLOTOR.com, FLOTOR.inertia_com * 1.2 - m * cx @ cx)
+    g = RCCGains.from_stiffness(wrong, [4000] * 3, [0.2] * 3, 0.7, 0.7)
+    offsets = {}
+    for source in ("true", "observer", "output_corrected", "input_corrected"):
+        cfg = RCCConfig("t", wrong, np.zeros(3), g, velocity_source=source, observer=OBS, plant=FLOTOR)
+        lb = _LoopBuilder(cfg)
+        lin = lb.linearise(cfg.params)
+        zn, y = (np.array(v).ravel() for v in lb.map(lin.z_eq, lin.u_eq, np.zeros(6), cfg.params))
+        np.testing.assert_allclose(zn, lin.z_eq, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(y, lin.u_eq, rtol=0, atol=1e-9)
+        sig = lb.signals_at(lin, cfg.params)
+        offsets[source] = sig["remote_centre_error"][2]
+        speed = np.linalg.norm(sig["velocity"])
+        if source == "observer":
+            assert speed > 1e-3  # biased by the model-error force it does not estimate into v_hat
+        else:
+            assert speed < 1e-8
+        assert spectral_radius(lin) < 1
+    # The 10 % mass error lifts the flotor by about (0.1/1.1) g / Kp1 when the velocity used is unbiased
+    # (exactly so up to the small centre-of-mass coupling), the same for every unbiased source.
+    kp = g.kp1[2, 2]
+    for source in ("output_corrected", "input_corrected"):
+        assert offsets[source] == pytest.approx(offsets["true"], rel=1e-6)
+    assert offsets["true"] == pytest.approx(9.81 * (1 - 1 / 1.1) / kp, rel=1e-2)
+    assert offsets["observer"] > 1.5 * offsets["true"]
+
+
+def test_current_saturation_clips_coils() -> None:
+    act = load_actuation(MODELS / "actuation.toml")
+    cfg = RCCConfig(
+        "t",
+        FLOTOR,
+        np.zeros(3),
+        _gains(),
+        velocity_source="differentiated",
+        limits=WrenchLimits(actuation=act),
+        saturate_currents=True,
+    )
+    ctrl = rcc_controller(cfg)
+    # 5 mm off: the law asks for 20 N, beyond the coils.
+    u, _, sig = ctrl.step(ctrl.initial_state, [0.005, 0, 0], [1, 0, 0, 0], np.zeros(6), 0.0)
+    cur = act.inverse @ np.array(u).ravel()
+    assert np.abs(cur).max() == pytest.approx(act.current_limits.max(), rel=1e-12)
+    assert float(np.array(sig).ravel()[-2]) == 1.0  # the saturation flag
+    with pytest.raises(ValueError, match="saturate_currents needs"):
+        RCCConfig(
+            "t", FLOTOR, np.zeros(3), _gains(), velocity_source="differentiated", saturate_currents=True
+        )
 
 
 def test_linear_analysis_true_velocity_matches_delayed_double_integrator() -> None:

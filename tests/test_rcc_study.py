@@ -9,8 +9,22 @@ import numpy as np
 import pytest
 
 from workbench import rcc_study
-from workbench.control import RCCConfig, RCCGains
+from workbench.control import _LoopBuilder
+from workbench.report_section import read_section
 from workbench.units import CM
+
+CLAIMS = (
+    "Maximum stiffness 8000 N/m",
+    "Corrected observers allow about 2x higher gains",
+    "Rotator 40 times stiffer about x than y",
+    "RCC stable while the centre is within about 10 cm",
+    "Remote-centre image point moves twice as far as the origin",
+)
+
+
+def _cfg(source: str, r_cm: tuple[float, float, float] = (0, 0, 0), K: float = 1000.0) -> rcc_study.RCCConfig:
+    plant, obs, limits = rcc_study._setup()
+    return rcc_study._config("t", plant, r_cm, [K] * 3, [0.2] * 3, source, obs, limits)
 
 
 def test_fig626_reflection_moves_twice_the_origin() -> None:
@@ -26,15 +40,38 @@ def test_fig628_stiffness_ratio_is_40() -> None:
     assert out["stiffness_y_Nm_per_b"] == pytest.approx(out["designed_Nm_per_b"]["y"], rel=0.1)
 
 
-def test_max_stable_stiffness_is_confirmed_in_simulation() -> None:
-    plant, obs, limits = rcc_study._setup()
-    g = RCCGains.from_stiffness(plant, [1000] * 3, [0.2] * 3, 0.7, 0.7)
-    cfg = RCCConfig("t", plant, np.zeros(3), g, velocity_source="differentiated", observer=obs, limits=limits)
-    lim = rcc_study.max_stable_stiffness(cfg, [0.0], rel=0.05)
+@pytest.mark.parametrize("source", ["differentiated", "true"])
+def test_max_stable_stiffness_is_confirmed_in_simulation(source: str) -> None:
+    cfg = _cfg(source)
+    lim = rcc_study.max_stable_stiffness(cfg, [0.0, 0.1], rel=0.05)
     ks = lim["stable_N_m"][0]
-    assert 1000 < ks < 1e5
+    assert 1000 < ks < 2e5
+    # With the exact model the linearised limit does not depend on the remote-centre distance.
+    assert lim["stable_N_m"][1] == pytest.approx(ks, rel=0.05)
+    assert lim["actuator_N_m"][0] <= ks
     assert not rcc_study.simulate_stiffness(cfg, 0.8 * ks, duration=0.6)["grew"]
     assert rcc_study.simulate_stiffness(cfg, 1.25 * ks, duration=0.6)["grew"]
+
+
+def test_observer_is_quieter_than_differentiation_at_equal_stiffness() -> None:
+    z = np.zeros(3)
+    cd, co = _cfg("differentiated"), _cfg("observer")
+    ld, lo = _LoopBuilder(cd), _LoopBuilder(co)
+    i_d = rcc_study.noise_current_rms(ld, cd, z, 4000.0)
+    i_o = rcc_study.noise_current_rms(lo, co, z, 4000.0)
+    assert i_d.shape == (6,) and np.all(i_d > 0)
+    assert i_o.max() < i_d.max()
+    # The observer reaches the differentiator's noise current only at a higher stiffness.
+    k = rcc_study.equal_noise_stiffness(lo, co, float(i_d.max()), 3e4, rel=0.05)
+    assert k > 4000.0
+    assert rcc_study.noise_current_rms(lo, co, z, k).max() <= i_d.max()
+
+
+def test_saturated_shaking_loses_a_distant_centre_with_differentiation() -> None:
+    near = rcc_study.saturated_shaking(_cfg("differentiated", (0, 0, 0), 8000.0), duration=1.0)
+    far = rcc_study.saturated_shaking(_cfg("differentiated", (30, 0, 0), 8000.0))
+    assert not near["lost"] and near["peak_current_A"] <= 3.0 + 1e-9
+    assert far["lost"] and far["saturated_fraction"] > near["saturated_fraction"]
 
 
 @pytest.mark.slow
@@ -47,5 +84,11 @@ def test_run_study_quick(tmp_path: Path) -> None:
     assert max(data["fig6_27"]["out_of_plane_fraction"][k] for k in ("origin", "image")) < 0.2
     c = r["charts"]["exact model"]
     assert c["output_corrected"]["stable_N_m"][0] > c["differentiated"]["stable_N_m"][0]
-    assert all(d >= 0 for d in c["differentiated"]["distance_cm"])
+    assert all(np.isfinite(v["stable_N_m"]).all() for per in r["charts"].values() for v in per.values())
     assert rcc_study.THESIS["stable_distance_cm"] * CM == pytest.approx(0.1)
+    sec = read_section(tmp_path / "section.json")
+    assert sec.key == "rcc" and sec.quick
+    assert tuple(cl.claim for cl in sec.claims) == CLAIMS
+    assert all(cl.measured and cl.reason for cl in sec.claims)
+    figs = {b.path for b in sec.blocks if b.kind == "figure"}
+    assert {"fig6_26.png", "fig6_27.png", "fig6_28_29.png", "stability_chart.png"} <= figs

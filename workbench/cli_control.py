@@ -5,8 +5,8 @@ load_control_config`), linearises the sampled closed loop at hover (500 Hz, the 
 velocity source's discrete dynamics) and prints its spectral radius, loop-at-a-time margins at the plant
 input and the actuator usage. Exit status 0 when the configuration is fit to fly, 1 when it is unstable or
 beyond the actuator limits (each problem is printed, naming the gain or remote centre at fault), 2 on a
-malformed file. ``workbench simulate`` flies a scenario whose ``[controller]`` is ``type = "rcc"`` once the
-scenario loader calls :func:`workbench.control.controller_from_table`.
+malformed file. ``workbench simulate`` flies a scenario whose ``[controller]`` is ``type = "rcc"``
+(:func:`workbench.control.controller_from_table`).
 """
 
 from __future__ import annotations

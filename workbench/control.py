@@ -48,8 +48,8 @@ into ``K``; here (6.95) is ``x'' + Kv x' + Kp x = 0`` with positive gains; (iii)
 expresses ``omega_dot x r_R`` through ``J^-1 tau`` (same thing when the model is exact), whereas the derived
 law uses the commanded ``omega_dot`` directly, which is the consistent choice when ``J`` is only identified.
 
-**Velocity sources** (:data:`VELOCITY_SOURCES`): ``true`` (needs the plant state; only through
-:func:`build_rcc_step` with ``true_velocity=True``, used by the linear analysis), ``differentiated``
+**Velocity sources** (:data:`VELOCITY_SOURCES`): ``true`` (the plant's velocities: the linear analysis,
+and in simulation through the controller's ``plant_state`` input; never on a rig), ``differentiated``
 (backward difference of the measured pose through a discrete Butterworth low-pass, ``scipy.signal``),
 ``observer`` (the uncorrected velocity observer of :mod:`workbench.observers`), ``output_corrected``
 ((5.92)/(5.93)) and ``input_corrected`` (the second observer of :mod:`workbench.corrected_observers`).
@@ -72,7 +72,7 @@ import scipy.linalg
 import scipy.signal
 
 from workbench.actuation import ActuationModel, load_actuation
-from workbench.controller import STEP_INPUTS, STEP_OUTPUTS, ControllerModel
+from workbench.controller import PLANT_STATE_INPUT, STEP_INPUTS, STEP_OUTPUTS, ControllerModel
 from workbench.model_files import (
     ModelFileError,
     get_bool,
@@ -463,6 +463,10 @@ class RCCConfig:
     observer : EstimatorConfig or None
         Required for the observer sources.
     limits : WrenchLimits
+    saturate_currents : bool
+        Clip each coil current at its limit (the amplifier's saturation) before applying the command:
+        ``wrench = B clip(B^-1 wrench_law)``. Needs ``limits.actuation``. The linear analysis is at hover,
+        inside the limits, where this has no effect.
     design_deflection_m, design_rotation_rad : float
         Static excursions the controller must hold within the actuator limits (``check``).
     plant : FlotorParams
@@ -486,6 +490,7 @@ class RCCConfig:
     differentiator: DifferentiatorConfig = field(default_factory=DifferentiatorConfig)
     observer: EstimatorConfig | None = None
     limits: WrenchLimits = field(default_factory=WrenchLimits)
+    saturate_currents: bool = False
     design_deflection_m: float = 1e-3
     design_rotation_rad: float = 0.01
     plant: FlotorParams | None = None
@@ -520,6 +525,8 @@ class RCCConfig:
             )
         if self.substeps < 1:
             raise ValueError(f"{src}: substeps must be >= 1, got {self.substeps}")
+        if self.saturate_currents and self.limits.actuation is None:
+            raise ValueError(f"{src}: saturate_currents needs coil current limits (limits.actuation)")
 
     @property
     def true_plant(self) -> FlotorParams:
@@ -568,7 +575,8 @@ def load_control_config(path: str | Path) -> RCCConfig:
     rate_hz, computation_delay, observers), ``[gains]`` (position_stiffness_N_m, position_damping_ratio,
     attitude_stiffness_Nm_rad, attitude_damping_ratio; stiffnesses as 3 numbers or 3 rows of 3),
     ``[differentiator]`` (order, cutoff_hz), ``[limits]`` (actuation or force_N/torque_Nm,
-    design_deflection_m, design_rotation_rad), ``[analysis]`` (plant, noise and quantisation, substeps).
+    saturate_currents, design_deflection_m, design_rotation_rad), ``[analysis]`` (plant, noise and
+    quantisation, substeps).
     Errors name the file, table and field.
     """
     path = Path(path)
@@ -656,7 +664,14 @@ def load_control_config(path: str | Path) -> RCCConfig:
         path=path,
         name="limits",
         required=(),
-        optional=("actuation", "force_N", "torque_Nm", "design_deflection_m", "design_rotation_rad"),
+        optional=(
+            "actuation",
+            "force_N",
+            "torque_Nm",
+            "design_deflection_m",
+            "design_rotation_rad",
+            "saturate_currents",
+        ),
     )
     if "actuation" in lim and ("force_N" in lim or "torque_Nm" in lim):
         raise ModelFileError(f"{path}: [limits]: give either actuation or force_N/torque_Nm, not both")
@@ -704,6 +719,7 @@ def load_control_config(path: str | Path) -> RCCConfig:
             design_deflection_m=get_float(
                 lim, "design_deflection_m", path=path, name="limits", default=1e-3, nonnegative=True
             ),
+            saturate_currents=get_bool(lim, "saturate_currents", path=path, name="limits", default=False),
             design_rotation_rad=get_float(
                 lim, "design_rotation_rad", path=path, name="limits", default=0.01, nonnegative=True
             ),
@@ -782,7 +798,9 @@ def build_rcc_step(
     started = s[0]
     st = s[1:]
     ok = _valid(p, q)
-    first = 1 - started
+    # A comparison, not ``1 - started``: if_else takes any non-zero condition as true, so a started flag
+    # off 1 by rounding (e.g. in an equilibrium search) must not re-select the first-update branch.
+    first = started < 0.5
     extra_sig: list[Any] = []
     extra_names: list[tuple[str, int]] = []
 
@@ -839,6 +857,8 @@ def build_rcc_step(
         cur = ca.mtimes(ca.DM(cfg.limits.actuation.inverse), wrench)
         lim = ca.DM(cfg.limits.actuation.current_limits)
         sat = ca.mmax(ca.fabs(cur) / lim) > 1
+        if cfg.saturate_currents:
+            wrench = ca.mtimes(ca.DM(cfg.limits.actuation.matrix), ca.fmin(ca.fmax(cur, -lim), lim))
     else:
         sat = ca.logic_or(
             ca.norm_2(wrench[0:3]) > cfg.limits.force_N, ca.norm_2(wrench[3:6]) > cfg.limits.torque_Nm
@@ -870,25 +890,29 @@ def build_rcc_step(
 
 
 def rcc_controller(cfg: RCCConfig) -> ControllerModel:
-    """The RCC :class:`~workbench.controller.ControllerModel` of a configuration (measured-pose sources).
+    """The RCC :class:`~workbench.controller.ControllerModel` of a configuration.
 
     Signals: ``wrench_rcc`` (6), ``remote_centre_error`` (3, m), ``attitude_error`` (3, b), ``velocity``
     (3, m/s, the source's), ``omega_body`` (3, rad/s), for observer sources ``wrench_est`` (6, estimated
     environment wrench, body frame about the origin) and ``observer_flags`` (4), then ``flags``
-    (:data:`FLAG_NAMES`).
+    (:data:`FLAG_NAMES`). The ``true`` source reads the simulator's plant state (the step's sixth input
+    ``plant_state``, :data:`workbench.controller.PLANT_STATE_INPUT`): an idealised, simulation-only
+    controller (pose still measured, velocities true).
     """
-    if cfg.velocity_source == "true":
-        raise ValueError(
-            f"controller {cfg.name}: velocity source 'true' needs the simulator's plant state, which the "
-            "ControllerModel interface does not provide; use a measured-pose source, or build_rcc_step(..., "
-            "true_velocity=True) in an analysis"
-        )
-    step, x0, names = build_rcc_step(cfg)
+    true = cfg.velocity_source == "true"
+    step, x0, names = build_rcc_step(cfg, true_velocity=true)
     s = ca.SX.sym("state", step.size1_in(0))
     p, q = ca.SX.sym("position", 3), ca.SX.sym("attitude", 4)
     w, t = ca.SX.sym("wrench_prev", 6), ca.SX.sym("t", 1)
-    out = step(s, p, q, w, t, ca.DM.zeros(3), ca.DM.zeros(3), ca.DM(cfg.params))
-    f = ca.Function(f"rcc_{cfg.name}", [s, p, q, w, t], list(out), list(STEP_INPUTS), list(STEP_OUTPUTS))
+    ins = [s, p, q, w, t]
+    if true:
+        xp = ca.SX.sym(PLANT_STATE_INPUT, N_STATE)
+        out = step(s, p, q, w, t, xp[3:6], xp[10:13], ca.DM(cfg.params))
+        ins.append(xp)
+    else:
+        out = step(s, p, q, w, t, ca.DM.zeros(3), ca.DM.zeros(3), ca.DM(cfg.params))
+    in_names = [*STEP_INPUTS, PLANT_STATE_INPUT] if true else list(STEP_INPUTS)
+    f = ca.Function(f"rcc_{cfg.name}", ins, list(out), in_names, list(STEP_OUTPUTS))
     return ControllerModel.create(f"rcc:{cfg.name}", f, x0, names)
 
 
@@ -947,8 +971,10 @@ class _LoopBuilder:
     def __init__(self, cfg: RCCConfig, source: str | None = None) -> None:
         self.cfg = cfg
         self.source = cfg.velocity_source if source is None else source
-        step, x0, _ = build_rcc_step(cfg, self.source, true_velocity=True)
+        step, x0, names = build_rcc_step(cfg, self.source, true_velocity=True)
         self.ctrl_x0 = x0
+        self.step = step
+        self.signal_names = names
         T = 1.0 / cfg.rate_hz
         theta = ca.DM(cfg.true_plant.theta)
         g = ca.DM([0.0, 0.0, -cfg.gravity_m_s2])
@@ -991,6 +1017,19 @@ class _LoopBuilder:
         )
         self.delay = delay
 
+    def signals_at(self, lin: LinearLoop, params: np.ndarray) -> dict[str, np.ndarray]:
+        """The controller's signals (by name) at the loop's equilibrium, noise-free measurement."""
+        z, nc = lin.z_eq, int(self.step.size1_in(0))
+        xp, xc = z[0:N_STATE], z[N_STATE : N_STATE + nc]
+        u_prev = z[-6:]
+        out = self.step(xc, xp[0:3], xp[6:10], u_prev, 0, xp[3:6], xp[10:13], params)
+        sig = np.array(out[2]).ravel()
+        res, i = {}, 0
+        for name, k in self.signal_names:
+            res[name] = sig[i : i + k]
+            i += k
+        return res
+
     def hover(self, params: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A starting point: the plant at the reference with the true gravity-cancelling wrench."""
         cfg = self.cfg
@@ -1012,18 +1051,16 @@ class _LoopBuilder:
         z, u = self.hover(params)
         n0 = np.zeros(6)
         nz = self.nz
-        for _ in range(max_iter):
+        frozen = np.zeros(nz, dtype=bool)
+        for it in range(max_iter):
             zn, y, A, B, C, _, D = (np.array(o) for o in self.jac(z, u, n0, params))
             zn, y = zn.ravel(), y.ravel()
+            if it == 0:
+                frozen = ~np.any(A != 0, axis=1) & ~np.any(B != 0, axis=1)
             # Closed loop u = y: unknowns (z, u); residuals z_next - z and y - u.
             r = np.concatenate([zn - z, y - u])
             if np.max(np.abs(r)) < EQUILIBRIUM_TOL * max(1.0, np.max(np.abs(z))):
                 break
-        else:
-            raise RuntimeError(
-                f"linearise: no closed-loop equilibrium found near hover in {max_iter} Newton steps "
-                f"(residual {np.max(np.abs(r)):.3g})"
-            )
             Jm = np.block([[A - np.eye(nz), B], [C, D - np.eye(6)]])
             try:
                 step = np.linalg.lstsq(Jm, -r, rcond=None)[0]
@@ -1032,6 +1069,14 @@ class _LoopBuilder:
             z, u = z + step[:nz], u + step[nz:]
             q = z[6:10]
             z[6:10] = q / np.linalg.norm(q)
+            # States whose update does not depend on (z, u) here (flags, the observer's sign) are
+            # discrete: set them to their update exactly, never to a Newton value a rounding away.
+            z[frozen] = np.array(self.map(z, u, n0, params)[0]).ravel()[frozen]
+        else:
+            raise RuntimeError(
+                f"linearise: no closed-loop equilibrium found near hover in {max_iter} Newton steps "
+                f"(residual {np.max(np.abs(r)):.3g})"
+            )
         zn, y, A, B, C, E, D = (np.array(o) for o in self.jac(z, u, n0, params))
         if np.max(np.abs(D)) > 0:
             raise RuntimeError("linearise: the open loop has direct feed-through from u to y (unexpected)")

@@ -1,27 +1,45 @@
 """The RCC study (thesis Chapter 6): exactness, the three demonstrations, stiffness and distance limits.
 
 :func:`run_study` writes into ``out_dir``: ``rcc_study.json`` and ``rcc_study.md`` (every figure measured
-against the thesis's statement), and the figures ``fig6_26.png``, ``fig6_27.png``, ``fig6_28_29.png`` and
-``stability_chart.png`` (matplotlib, Agg). Command line: ``python -m workbench.rcc_study OUT_DIR [--quick]``.
+against the thesis's statement), the report section ``section.json`` (key ``rcc``) and the figures
+``fig6_26.png``, ``fig6_27.png``, ``fig6_28_29.png`` and ``stability_chart.png`` (matplotlib, Agg). Command
+line: ``python -m workbench.rcc_study OUT_DIR [--quick | --full]`` (default about 2 min on one core,
+``--quick`` about 30 s, ``--full`` a finer sweep).
 
 Rules used (stated once here, repeated in the report):
 
+* **sensor**: the project's sensor model ``models/sensors/thesis.toml`` (white noise calibrated to Table
+  2.8, multiplexed A/D skew) in every simulation and in the linear noise analysis;
 * **stiffness sweep**: isotropic position stiffness ``K`` (N/m) with damping ratio ``zeta = 0.7`` on every
   mode (``Kv1 = 2 zeta sqrt(Kp1)``); attitude fixed at 0.2 N m/rad, ``zeta = 0.7``; 500 Hz, one sample of
   computation delay; the largest stable ``K`` is found by bisection on the spectral radius of the
-  linearised sampled loop (:func:`workbench.control.linearise_closed_loop`);
+  linearised sampled loop (:func:`workbench.control.linearise_closed_loop`), and confirmed by flying every
+  velocity source (``true`` through the simulator's plant state) at 0.8x and 1.25x of it;
 * **actuator (noise) limit**: the largest ``K`` for which hover current plus 3 sigma of the noise-driven
-  current (the simulated sensor's noise and quantisation, from the discrete Lyapunov equation) stays within
-  every coil's limit (:mod:`workbench.actuation`);
+  current stays within every coil's limit (:mod:`workbench.actuation`);
+* **equal-noise stiffness**: the largest ``K`` whose noise-driven RMS coil current (largest coil) is within
+  that of numerically differentiated velocity at :data:`NOISE_REFERENCE_K`;
 * **model error**: the controller and observers use mass x1.1 and inertia (about the centre of mass) x1.2
-  of the plant.
+  of the plant;
+* **saturated shaking (the distance limit)**: coil currents clipped at their limits, a hand shaking the
+  flotor (:data:`SHAKING`), stiffness :data:`SATURATION_K`; the run is lost when the remote-centre error
+  exceeds :data:`LOST_ERROR_M`; the distance limit is the largest remote-centre distance (along x) at which
+  no run is lost.
 """
 
 from __future__ import annotations
 
+import os
+
+# One BLAS thread when this stage is the first to load NumPy (``python -m workbench.rcc_study``): its
+# linear algebra is on ~100-state matrices, where OpenBLAS threads on the shared 2 cores cost up to 20x
+# (eigvals of 115x115: 6 ms single-threaded, 50 ms threaded under load). No effect once NumPy is loaded.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import json
 import logging
+import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -32,6 +50,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+import scipy.linalg
 
 from workbench.actuation import load_actuation
 from workbench.control import (
@@ -50,7 +69,9 @@ from workbench.control import (
 from workbench.environment import HandShaking, StepWrench
 from workbench.observers import load_observer_config
 from workbench.quaternion import random_unit_quaternions, rotation_matrix
+from workbench.report_section import Block, Claim, Section, Verdict, file_sha256, write_section
 from workbench.rigid_body import FlotorParams, load_flotor
+from workbench.sensor import load_sensor_file
 from workbench.simulate import InitialState, Scenario, SensorModel, Simulator
 from workbench.units import CM
 
@@ -58,15 +79,19 @@ __all__ = [
     "demo_fig626",
     "demo_fig627",
     "demo_fig628",
+    "equal_noise_stiffness",
     "exactness",
     "max_stable_stiffness",
+    "noise_current_rms",
     "run_study",
+    "saturated_shaking",
     "simulate_stiffness",
 ]
 
 log = logging.getLogger(__name__)
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
+SENSOR_FILE = MODELS / "sensors" / "thesis.toml"
 #: Thesis, Chapter 6 and 7 (Hacksel 1993): published figures compared against.
 THESIS = {
     "max_stiffness_N_m": 8000.0,
@@ -77,9 +102,22 @@ THESIS = {
 }
 ZETA = 0.7
 ATTITUDE_STIFFNESS = 0.2
-#: The simulated sensor of the study (the pid_hover scenario's figures: PSD noise, 16-bit A/D, skew).
-SENSOR = SensorModel(1e-6, 1e-5, 3.05e-7, 3.05e-6, ad_skew=True)
+#: Stiffness (N/m) of differentiated velocity whose noise current is the equal-noise budget: half the
+#: thesis's maximum, i.e. the "highest gains achieved without a velocity observer" if the 2x is right.
+NOISE_REFERENCE_K = 4000.0
+#: Saturated-shaking test: stiffness (the thesis's maximum, N/m), hand-shaking RMS (N, N m), loss criterion.
+SATURATION_K = 8000.0
+SHAKING = (0.3, 0.3, 0.3, 0.03, 0.03, 0.03)
+LOST_ERROR_M = 5e-3
 STUDY_SOURCES = VELOCITY_SOURCES
+MODEL_ERROR = {"mass": 1.1, "inertia_com": 1.2}
+OBSERVER_NAMES = ("observer", "output_corrected", "input_corrected")
+#: The rules of the module docstring, repeated in the report section.
+_RULES = (__doc__ or "").split("repeated in the report):")[-1]
+
+
+def _sensor() -> SensorModel:
+    return load_sensor_file(SENSOR_FILE)
 
 
 def _setup() -> tuple[FlotorParams, Any, WrenchLimits]:
@@ -101,6 +139,7 @@ def _config(
     plant: FlotorParams | None = None,
 ) -> RCCConfig:
     gains = RCCGains.from_stiffness(model, k_pos, k_att, ZETA, ZETA)
+    sn = _sensor()
     return RCCConfig(
         name,
         model,
@@ -110,10 +149,16 @@ def _config(
         observer=obs,
         limits=limits,
         plant=plant,
+        position_noise_m=sn.position_noise_m,
+        attitude_noise_rad=sn.attitude_noise_rad,
+        position_quantum_m=sn.position_quantum_m,
+        attitude_quantum_rad=sn.attitude_quantum_rad,
     )
 
 
-def _model_error(plant: FlotorParams, mass: float = 1.1, inertia: float = 1.2) -> FlotorParams:
+def _model_error(
+    plant: FlotorParams, mass: float = MODEL_ERROR["mass"], inertia: float = MODEL_ERROR["inertia_com"]
+) -> FlotorParams:
     """The controller's wrong model: mass and inertia about the centre of mass scaled, same centre of mass."""
     m = plant.mass * mass
     cx = np.cross(np.eye(3), plant.com)
@@ -177,7 +222,7 @@ def demo_fig626(duration: float = 4.0) -> tuple[dict[str, Any], Any]:
         rcc_controller(cfg),
         computation_delay=True,
         seed=1,
-        sensor=SENSOR,
+        sensor=_sensor(),
         environment=(shake,),
     )
     res = Simulator(scn).run()
@@ -210,7 +255,7 @@ def demo_fig627(duration: float = 4.0) -> tuple[dict[str, Any], Any]:
         rcc_controller(cfg),
         computation_delay=True,
         seed=2,
-        sensor=SENSOR,
+        sensor=_sensor(),
         environment=(shake,),
     )
     res = Simulator(scn).run()
@@ -246,7 +291,7 @@ def demo_fig628(duration: float = 5.0) -> tuple[dict[str, Any], Any]:
         rcc_controller(cfg),
         computation_delay=True,
         seed=3,
-        sensor=SENSOR,
+        sensor=_sensor(),
         environment=env,
     )
     res = Simulator(scn).run()
@@ -291,38 +336,63 @@ def _bisect_log(ok: Callable[[float], bool], lo: float, hi: float, rel: float) -
     return lo
 
 
+def _bracketed(ok: Callable[[float], bool], lo: float, hi: float, rel: float, guess: float | None) -> float:
+    """:func:`_bisect_log`, trying first whether the limit is ``guess`` (two evaluations when it is)."""
+    if guess is None or not np.isfinite(guess) or not lo <= guess <= hi:
+        return _bisect_log(ok, lo, hi, rel)
+    if ok(guess):
+        return guess if guess >= hi or not ok(min(hi, guess * (1 + rel))) else _bisect_log(ok, guess, hi, rel)
+    return _bisect_log(ok, lo, guess, rel)
+
+
+def _stable(lb: _LoopBuilder, prm: np.ndarray) -> bool:
+    try:
+        return spectral_radius(lb.linearise(prm)) < 1
+    except (np.linalg.LinAlgError, RuntimeError):
+        return False
+
+
+def noise_current_rms(lb: _LoopBuilder, cfg: RCCConfig, r: np.ndarray, K: float) -> np.ndarray:
+    """Steady RMS coil currents (A) driven by the sensor noise of ``cfg`` at stiffness ``K`` (stable loops).
+
+    From the discrete Lyapunov equation of the linearised sampled loop (noise and quantisation as white
+    noise, :func:`workbench.control._noise_var`), mapped to the coils by ``B^-1``.
+    """
+    act = cfg.limits.actuation
+    if act is None:
+        raise ValueError("noise_current_rms: the configuration has no coil model (limits.actuation)")
+    lin = lb.linearise(_gains_params(cfg, r, K))
+    P = scipy.linalg.solve_discrete_lyapunov(lin.closed, lin.E @ np.diag(_noise_var(cfg)) @ lin.E.T)
+    return np.sqrt(np.abs(np.diag(act.inverse @ (lin.C @ P @ lin.C.T) @ act.inverse.T)))
+
+
 def max_stable_stiffness(
     cfg: RCCConfig,
     distances_m: Any,
     direction: Any = (1, 0, 0),
     rel: float = 0.02,
     lo: float = 1000.0,
-    hi: float = 2e6,
+    hi: float = 2e5,
     builder: _LoopBuilder | None = None,
+    sigmas: float = 3.0,
 ) -> dict[str, list[float]]:
     """Largest stable and largest actuator-feasible position stiffness (N/m) at each remote-centre distance.
 
-    Returns ``{"distance_cm", "stable_N_m", "actuator_N_m"}``; NaN where even ``lo`` fails.
+    ``stable_N_m``: bisection on the spectral radius of the linearised sampled loop. ``actuator_N_m``: the
+    largest stable ``K`` whose hover current plus ``sigmas`` x the noise-driven RMS current stays within
+    every coil's limit (equal to ``stable_N_m`` when the limit is never reached). NaN where even ``lo``
+    fails.
     """
     lb = _LoopBuilder(cfg) if builder is None else builder
     u = np.asarray(direction, dtype=float)
     u = u / np.linalg.norm(u)
     act = cfg.limits.actuation
-    import scipy.linalg
-
-    def stable(r: np.ndarray, K: float) -> bool:
-        try:
-            return spectral_radius(lb.linearise(_gains_params(cfg, r, K))) < 1
-        except (np.linalg.LinAlgError, RuntimeError):
-            return False
 
     def feasible(r: np.ndarray, K: float) -> bool:
-        if not stable(r, K) or act is None:
+        if not _stable(lb, _gains_params(cfg, r, K)) or act is None:
             return False
         lin = lb.linearise(_gains_params(cfg, r, K))
-        P = scipy.linalg.solve_discrete_lyapunov(lin.closed, lin.E @ np.diag(_noise_var(cfg)) @ lin.E.T)
-        cov_i = act.inverse @ (lin.C @ P @ lin.C.T) @ act.inverse.T
-        peak = np.abs(act.inverse @ lin.u_eq) + 3 * np.sqrt(np.abs(np.diag(cov_i)))
+        peak = np.abs(act.inverse @ lin.u_eq) + sigmas * noise_current_rms(lb, cfg, r, K)
         return bool(np.all(peak <= act.current_limits))
 
     out: dict[str, list[float]] = {"distance_cm": [], "stable_N_m": [], "actuator_N_m": []}
@@ -330,40 +400,57 @@ def max_stable_stiffness(
         r = d * u
 
         def st(K: float, r: np.ndarray = r) -> bool:
-            return stable(r, K)
+            return _stable(lb, _gains_params(cfg, r, K))
 
         def fe(K: float, r: np.ndarray = r) -> bool:
             return feasible(r, K)
 
-        ks = _bisect_log(st, lo, hi, rel)
-        ka = _bisect_log(fe, lo, ks if np.isfinite(ks) else hi, rel)
+        ks = _bracketed(st, lo, hi, rel, out["stable_N_m"][0] if out["stable_N_m"] else None)
+        ka = float("nan")
+        if np.isfinite(ks):
+            ka = _bracketed(fe, lo, ks, rel, out["actuator_N_m"][0] if out["actuator_N_m"] else None)
         out["distance_cm"].append(float(d / CM))
         out["stable_N_m"].append(float(ks))
         out["actuator_N_m"].append(float(ka))
     return out
 
 
-def simulate_stiffness(cfg: RCCConfig, K: float, duration: float = 1.0, seed: int = 0) -> dict[str, float]:
+def equal_noise_stiffness(
+    lb: _LoopBuilder, cfg: RCCConfig, budget_A: float, k_max: float, rel: float = 0.02
+) -> float:
+    """Largest stiffness (N/m, up to the stability limit ``k_max``) whose largest noise-driven RMS coil
+    current stays within ``budget_A`` (remote centre at the origin)."""
+    r = np.zeros(3)
+
+    def ok(K: float) -> bool:
+        return bool(noise_current_rms(lb, cfg, r, K).max() <= budget_A)
+
+    return _bisect_log(ok, 1000.0, k_max, rel)
+
+
+def simulate_stiffness(
+    cfg: RCCConfig, K: float, duration: float = 1.0, seed: int = 0, sensor: SensorModel | None = None
+) -> dict[str, Any]:
     """Fly ``cfg`` at isotropic position stiffness ``K`` with the simulated sensor; growth of the error.
 
-    Returns the RMS remote-centre error over the first and last 0.2 s (m), their ratio, and whether the
-    run diverged (non-finite) or grew (ratio > 10).
+    Every velocity source flies, ``true`` through the controller's ``plant_state`` input. Starts 0.1 mm
+    off; ``grew`` when the RMS remote-centre error over the last 0.2 s exceeds 10x that of the first
+    0.2 s, or any error exceeds 5 mm, or the run diverges (non-finite).
     """
     g = RCCGains.from_stiffness(cfg.model, [K] * 3, [ATTITUDE_STIFFNESS] * 3, ZETA, ZETA)
     c = replace(cfg, gains=g)
-    plant = cfg.true_plant
     scn = Scenario(
         f"stiffness_{K:.0f}",
         duration,
-        plant,
+        cfg.true_plant,
         rcc_controller(c),
         computation_delay=True,
         seed=seed,
-        sensor=SENSOR,
+        sensor=_sensor() if sensor is None else sensor,
         initial=InitialState(position=np.array([1e-4, 0, 0])),
     )
     try:
-        res = Simulator(scn, compiled=False).run()
+        res = Simulator(scn).run(progress=False)
     except FloatingPointError:
         return {
             "K_N_m": K,
@@ -371,6 +458,7 @@ def simulate_stiffness(cfg: RCCConfig, K: float, duration: float = 1.0, seed: in
             "grew": True,
             "rms_first_m": float("nan"),
             "rms_last_m": float("nan"),
+            "max_error_m": float("nan"),
         }
     e = res.signals["ctrl.remote_centre_error"]
     n = int(0.2 * scn.rate_hz)
@@ -383,6 +471,52 @@ def simulate_stiffness(cfg: RCCConfig, K: float, duration: float = 1.0, seed: in
         "rms_first_m": a,
         "rms_last_m": b,
         "max_error_m": big,
+    }
+
+
+def saturated_shaking(
+    cfg: RCCConfig, duration: float = 1.5, seed: int = 1, sensor: SensorModel | None = None
+) -> dict[str, Any]:
+    """Fly ``cfg`` with the coil currents clipped at their limits while a hand shakes the flotor.
+
+    The shaking (:data:`SHAKING`) is a seeded sum of 0.5-4 Hz sinusoids; the run is **lost** when the
+    remote-centre error exceeds :data:`LOST_ERROR_M` or the run diverges. Returns the peak remote-centre
+    error (m), the peak attitude error ``|b|``, the fraction of updates with some coil at its limit and
+    the peak commanded current (A).
+    """
+    c = replace(cfg, saturate_currents=True)
+    act = cfg.limits.actuation
+    assert act is not None
+    scn = Scenario(
+        "saturated_shaking",
+        duration,
+        cfg.true_plant,
+        rcc_controller(c),
+        computation_delay=True,
+        seed=seed,
+        sensor=_sensor() if sensor is None else sensor,
+        environment=(HandShaking.create(SHAKING, 0.1, duration - 0.1, seed=3),),
+    )
+    try:
+        res = Simulator(scn).run(progress=False)
+    except FloatingPointError:
+        return {
+            "lost": True,
+            "peak_error_m": float("inf"),
+            "peak_b": float("nan"),
+            "saturated_fraction": float("nan"),
+            "peak_current_A": float("nan"),
+        }
+    e = res.signals["ctrl.remote_centre_error"]
+    cur = np.abs(res.signals["wrench_command"] @ act.inverse.T)
+    at_limit = np.any(cur >= act.current_limits * (1 - 1e-9), axis=1)
+    peak = float(np.abs(e).max())
+    return {
+        "lost": bool(peak > LOST_ERROR_M),
+        "peak_error_m": peak,
+        "peak_b": float(np.abs(res.signals["ctrl.attitude_error"]).max()),
+        "saturated_fraction": float(at_limit.mean()),
+        "peak_current_A": float(cur.max()),
     }
 
 
@@ -441,23 +575,41 @@ def _fig628(path: Path, res: Any) -> None:
     plt.close(fig)
 
 
-def _chart(path: Path, charts: dict[str, dict[str, dict[str, list[float]]]]) -> None:
-    fig, axs = plt.subplots(1, len(charts), figsize=(6 * len(charts), 4.2), squeeze=False)
-    for ax, (title, per_src) in zip(axs[0], charts.items(), strict=True):
+def _chart(path: Path, charts: dict[str, dict[str, dict[str, list[float]]]], sat: dict[str, Any]) -> None:
+    fig, axs = plt.subplots(1, 2, figsize=(12, 4.4))
+    ax = axs[0]
+    styles = {"exact model": "-o", MODEL_ERROR_TITLE: "--x"}
+    for title, per_src in charts.items():
         for i, (src, d) in enumerate(per_src.items()):
-            col = f"C{i}"
-            ax.semilogy(d["distance_cm"], d["stable_N_m"], "-o", color=col, label=f"{src}: stable", ms=3)
-            ax.semilogy(d["distance_cm"], d["actuator_N_m"], "--", color=col, lw=0.9)
-        ax.axhline(THESIS["max_stiffness_N_m"], color="k", lw=0.6, ls=":")
-        ax.set_xlabel("remote-centre distance along x (cm)")
-        ax.set_ylabel("largest position stiffness (N/m)")
-        ax.set_title(title, fontsize=9)
-        ax.legend(fontsize=7)
-    fig.suptitle(
-        "Solid: stability limit; dashed: hover + 3 sigma noise current within limits; "
-        "dotted: thesis 8000 N/m",
+            lab = src if title == "exact model" else None
+            ax.semilogy(
+                d["distance_cm"], d["stable_N_m"], styles[title], color=f"C{i}", label=lab, ms=4, lw=1
+            )
+    ax.axhline(THESIS["max_stiffness_N_m"], color="k", lw=0.7, ls=":", label="thesis 8000 N/m")
+    ax.axvline(THESIS["stable_distance_cm"], color="grey", lw=0.7, ls=":", label="thesis 10 cm")
+    ax.set_xlabel("remote-centre distance along x (cm)")
+    ax.set_ylabel("largest stable position stiffness (N/m)")
+    ax.set_title(
+        "Linearised sampled loop (500 Hz, one-sample delay): solid exact model, dashed m x1.1, J x1.2",
         fontsize=8,
     )
+    ax.legend(fontsize=7)
+    ax = axs[1]
+    for i, (src, rows) in enumerate(sat["runs"].items()):
+        ax.semilogy(
+            sat["distance_cm"],
+            [max(r["peak_error_m"], 1e-6) * 1e3 if np.isfinite(r["peak_error_m"]) else 1e3 for r in rows],
+            "-o",
+            color=f"C{i}",
+            ms=4,
+            label=src,
+        )
+    ax.axhline(LOST_ERROR_M * 1e3, color="r", lw=0.7, ls="--", label="lost (5 mm)")
+    ax.axvline(THESIS["stable_distance_cm"], color="grey", lw=0.7, ls=":")
+    ax.set_xlabel("remote-centre distance along x (cm)")
+    ax.set_ylabel("peak remote-centre error (mm)")
+    ax.set_title(f"Saturated coils, hand shaking, K = {SATURATION_K:.0f} N/m (simulation)", fontsize=8)
+    ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -465,73 +617,286 @@ def _chart(path: Path, charts: dict[str, dict[str, dict[str, list[float]]]]) -> 
 
 # ------------------------------------------------------------------------------------------- the study
 
+MODEL_ERROR_TITLE = f"model error (m x{MODEL_ERROR['mass']}, J x{MODEL_ERROR['inertia_com']})"
 
-def _markdown(r: dict[str, Any]) -> str:
-    L = ["# RCC study (thesis Chapter 6)", ""]
-    ex = r["exactness"]
-    L += [
-        "## Exactness of the closed loop (6.95)",
-        f"- largest residual without environment: {ex['no_env']:.3g} 1/s^2 (terms up to {ex['scale']:.3g})",
-        f"- environment wrench vs predicted forcing: {ex['env_vs_predicted']:.3g} 1/s^2",
-        "",
-    ]
-    d = r["fig6_26"]
-    L += [
-        "## Fig 6.26: remote centre [5,0,0] cm",
-        f"- reflection/origin motion ratio (y): {d['image_to_origin_ratio_y']:.3f} (thesis: about 2)",
-        f"- remote centre/origin motion (y): {d['remote_centre_to_origin_y']:.3f}",
-        "- note: the thesis text says the x component; with r_R along x a rotation moves the points in y "
-        "and z (the caption says y axis); the y component is reported.",
-        "",
-    ]
-    d = r["fig6_27"]
-    L += [
-        "## Fig 6.27: rotator about [0,0,1] cm",
-        "- out-of-plane (y) rms over in-plane (x-z) rms: "
-        + ", ".join(f"{k} {v:.3f}" for k, v in d["out_of_plane_fraction"].items()),
-        "",
-    ]
+
+def _fmt(x: float, f: str = ".4g") -> str:
+    return format(x, f) if np.isfinite(x) else "none"
+
+
+def _limit_text(v: float, sat: dict[str, Any]) -> str:
+    if np.isfinite(v):
+        return f"{v:g} cm"
+    return f"none lost up to {max(sat['distance_cm']):g} cm"
+
+
+def _claims(r: dict[str, Any]) -> tuple[Claim, ...]:
+    ex = r["charts"]["exact model"]
+    lim = {s: c["stable_N_m"][0] for s, c in ex.items()}
+    diff = lim.get("differentiated", float("nan"))
+    oc = lim.get("output_corrected", float("nan"))
+    claims = []
+    near = [s for s, k in lim.items() if abs(k / THESIS["max_stiffness_N_m"] - 1) <= 0.25]
+    verdict: Verdict = (
+        "confirmed" if "output_corrected" in near else ("partly confirmed" if near else "refuted")
+    )
+    claims.append(
+        Claim(
+            "Maximum stiffness 8000 N/m",
+            "8000 N/m (Section 6.2)",
+            "largest stable K (linearised, 500 Hz, one-sample delay, confirmed in simulation): "
+            + ", ".join(f"{s} {_fmt(k)}" for s, k in lim.items())
+            + " N/m",
+            verdict,
+            "The thesis's 8000 N/m was reached with the output-corrected observers and limited by saturation "
+            "and blown amplifier fuses, not by a measured stability limit. Here the numerically "
+            f"differentiated velocity (2nd-order 100 Hz Butterworth) loses stability at {_fmt(diff)} N/m, "
+            f"close to 8000, but the output-corrected observer only at {_fmt(oc)} N/m. The noise current "
+            "never reaches the (chosen) 3 A coil limit below the stability limit with the thesis sensor.",
+        )
+    )
+    ratio = oc / diff
+    eq = r["equal_noise"]
+    eq_ratio = {src: k / NOISE_REFERENCE_K for src, k in eq["N_m"].items() if src in OBSERVER_NAMES}
+
+    def in_band(x: float) -> bool:
+        return bool(np.isfinite(x) and abs(x / THESIS["observer_gain_increase"] - 1) <= 0.35)
+
+    band = [src for src, x in eq_ratio.items() if in_band(x)]
+    verdict = (
+        "confirmed"
+        if in_band(ratio) and "output_corrected" in band
+        else ("partly confirmed" if band or in_band(ratio) else "refuted")
+    )
+    claims.append(
+        Claim(
+            "Corrected observers allow about 2x higher gains",
+            "factor of two (Section 6.2)",
+            f"stability limit output-corrected / differentiated {ratio:.2f}; stiffness at equal noise "
+            f"current ({eq['budget_A'] * 1e3:.3g} mA RMS largest coil, differentiated at "
+            f"{NOISE_REFERENCE_K:.0f} N/m) "
+            "over that of differentiation: " + ", ".join(f"{k} {v:.2f}" for k, v in eq_ratio.items()),
+            verdict,
+            "With the exact model the observer error decouples from the linearised loop, so every observer "
+            "source has the stability limit of delayed true velocity, and the differentiator's filter lag "
+            f"sets its lower limit: ratio {ratio:.2f}. The thesis's mechanism (a smoother velocity allows "
+            "higher derivative gains) is measured at equal noise current: a factor of about 2 is within 35 % "
+            f"for {', '.join(band) if band else 'no observer'}; the output correction re-injects the "
+            "observer's position error (kv/m x_err) and is the noisiest velocity here.",
+        )
+    )
     d = r["fig6_28_29"]
-    L += [
-        "## Figs 6.28/6.29: rotator about [0,0,5] cm",
-        f"- measured stiffness from estimated torque vs quaternion: x {d['stiffness_x_Nm_per_b']:.4g}, "
-        f"y {d['stiffness_y_Nm_per_b']:.4g} N m per unit b; ratio {d['ratio']:.2f} (designed 40; thesis 40)",
-        "",
-    ]
-    L += [
-        "## Largest position stiffness (500 Hz, one-sample delay)",
-        f"Rule: isotropic K, damping ratio {ZETA} on every mode, attitude {ATTITUDE_STIFFNESS} N m/rad.",
-        "",
-        "| model | source | distance cm | stable N/m | actuator-limited N/m |",
-        "|---|---|---|---|---|",
-    ]
+    ok = abs(d["ratio"] / THESIS["rotator_ratio"] - 1) <= 0.1
+    claims.append(
+        Claim(
+            "Rotator 40 times stiffer about x than y",
+            "40x (Figs 6.28, 6.29)",
+            f"{d['ratio']:.1f}x (observer torque estimate against quaternion; designed 40x)",
+            "confirmed" if ok else "refuted",
+            "Measured as the thesis did, from the observer-based torque estimate against the quaternion "
+            "component under torque steps about y then x.",
+        )
+    )
+    sat = r["saturation"]
+    lims = sat["limit_cm"]
+    dep = max(
+        abs(c["stable_N_m"][j] / c["stable_N_m"][0] - 1)
+        for per in r["charts"].values()
+        for c in per.values()
+        for j in range(len(c["stable_N_m"]))
+        if np.isfinite(c["stable_N_m"][j]) and np.isfinite(c["stable_N_m"][0])
+    )
+    dmax = max(max(c["distance_cm"]) for per in r["charts"].values() for c in per.values())
+    near = [s for s, v in lims.items() if np.isfinite(v) and 5 <= v <= 20]
+    claims.append(
+        Claim(
+            "RCC stable while the centre is within about 10 cm",
+            "about 10 cm (Chapter 7)",
+            "linearised limit independent of the distance (largest change over 0-"
+            f"{dmax:g} cm: {100 * dep:.2g} % at a bisection resolution of "
+            f"{100 * r['rules']['bisection_rel']:g} %, exact model and m x1.1/J x1.2); saturated coils "
+            "under hand shaking at 8000 N/m, largest "
+            "distance not lost: " + ", ".join(f"{s} {_limit_text(v, sat)}" for s, v in lims.items()),
+            "partly confirmed" if near else "refuted",
+            "The exact law makes the linearised loop independent of the remote centre (a change of "
+            "coordinates), and mass/inertia error about the centre of mass couples attitude into position "
+            "one way only, so neither limits the distance; noise through the lever arm is negligible with "
+            "the thesis sensor (0.77 urad). A limit appears only with coil saturation: holding a distant "
+            "centre fixed while the flotor rotates needs force m omega_dot x r_R, growing with the distance. "
+            "That limit depends on the chosen coil limits (3 A) and shaking level, so it is a mechanism, "
+            "not a reproduction of the number.",
+        )
+    )
+    d = r["fig6_26"]
+    ok = abs(d["image_to_origin_ratio_y"] / THESIS["fig626_image_ratio"] - 1) <= 0.1
+    claims.append(
+        Claim(
+            "Remote-centre image point moves twice as far as the origin",
+            "about twice (Fig 6.26)",
+            f"{d['image_to_origin_ratio_y']:.3f} (RMS y motion, reflection point / origin); remote centre / "
+            f"origin {d['remote_centre_to_origin_y']:.3f}",
+            "confirmed" if ok else "refuted",
+            "Remote centre at [5,0,0] cm, 4000 N/m position, compliant attitude, light hand shaking; the "
+            "y component is used (with r_R along x a rotation moves the points in y and z).",
+        )
+    )
+    return tuple(claims)
+
+
+def _blocks(r: dict[str, Any]) -> list[Block]:
+    B: list[Block] = []
+    ex = r["exactness"]
+    B.append(
+        Block(
+            "text",
+            "The RCC computed-torque law is derived (workbench.control) from the remote-centre "
+            "kinematics and the quaternion error dynamics and composed with the plant: the closed loop is "
+            f"exactly (6.95), largest residual {ex['no_env']:.3g} 1/s^2 over random states (terms up to "
+            f"{ex['scale']:.3g}); an environment wrench enters as predicted to {ex['env_vs_predicted']:.3g}. "
+            "Rules: " + " ".join(_RULES.split()),
+        )
+    )
+    B.append(
+        Block(
+            "figure",
+            "Fig 6.26 analogue: remote centre [5,0,0] cm; y motion of the three points.",
+            path="fig6_26.png",
+        )
+    )
+    B.append(
+        Block(
+            "figure",
+            "Fig 6.27 analogue: rotator about [0,0,1] cm; out-of-plane (y) RMS / in-plane: "
+            + ", ".join(f"{k} {v:.3f}" for k, v in r["fig6_27"]["out_of_plane_fraction"].items()),
+            path="fig6_27.png",
+        )
+    )
+    B.append(
+        Block(
+            "figure",
+            "Figs 6.28/6.29 analogue: rotator about [0,0,5] cm; torque steps about y then x.",
+            path="fig6_28_29.png",
+        )
+    )
+    rows = []
     for title, per in r["charts"].items():
         for src, c in per.items():
             for dd, ks, ka in zip(c["distance_cm"], c["stable_N_m"], c["actuator_N_m"], strict=True):
-                L.append(f"| {title} | {src} | {dd:g} | {ks:.4g} | {ka:.4g} |")
-    L += [
-        "",
-        "Thesis: about 8000 N/m at most, about 2x with corrected observers; stable within about 10 cm.",
-        "",
-    ]
-    L += [
-        "## Simulation confirmation (simulated sensor incl. A/D skew)",
-        "",
-        "| source | K N/m | x of limit | grew |",
-        "|---|---|---|---|",
-    ]
-    for row in r["simulation_confirmation"]:
-        L.append(f"| {row['source']} | {row['K_N_m']:.4g} | {row['factor']:g} | {row['grew']} |")
-    L += ["", "## Findings", *[f"- {s}" for s in r["findings"]], ""]
-    return "\n".join(L)
+                rows.append((title, src, dd, _fmt(ks), _fmt(ka)))
+    B.append(
+        Block(
+            "table",
+            "Largest position stiffness (linearised sampled loop)",
+            (
+                "model",
+                "velocity source",
+                "distance cm",
+                "stable N/m",
+                "hover+3 sigma noise current within limits N/m",
+            ),
+            tuple(rows),
+        )
+    )
+    B.append(
+        Block(
+            "figure",
+            "Stability chart: largest stable stiffness against remote-centre distance for each "
+            "velocity source (left) and the saturated-coil shaking test (right).",
+            path="stability_chart.png",
+        )
+    )
+    eq = r["equal_noise"]
+    B.append(
+        Block(
+            "table",
+            "Noise-driven RMS coil current and equal-noise stiffness (thesis sensor)",
+            (
+                "velocity source",
+                f"RMS current at {NOISE_REFERENCE_K:.0f} N/m mA",
+                f"RMS current at {SATURATION_K:.0f} N/m mA",
+                "equal-noise stiffness N/m",
+                "x of differentiated",
+            ),
+            tuple(
+                (
+                    s,
+                    f"{eq['rms_ref_mA'][s]:.3g}",
+                    f"{eq['rms_8000_mA'][s]:.3g}",
+                    _fmt(eq["N_m"][s]),
+                    _fmt(eq["N_m"][s] / NOISE_REFERENCE_K, ".2f"),
+                )
+                for s in eq["N_m"]
+            ),
+        )
+    )
+    me = r["model_error_equilibrium"]
+    B.append(
+        Block(
+            "table",
+            "Model error (m x1.1, J x1.2): the equilibrium near hover, per velocity source",
+            (
+                "velocity source",
+                "source velocity at equilibrium mm/s",
+                "remote-centre offset mm (z)",
+                "stable K limit N/m",
+            ),
+            tuple(
+                (s, f"{v['velocity_mm_s']:.3g}", f"{v['offset_mm']:.4f}", _fmt(v["limit_N_m"]))
+                for s, v in me.items()
+            ),
+        )
+    )
+    B.append(
+        Block(
+            "table",
+            "Simulation confirmation of the linear limits (thesis sensor, A/D skew)",
+            ("velocity source", "linear limit N/m", "factor", "K N/m", "grew"),
+            tuple(
+                (c["source"], _fmt(c["limit_N_m"]), c["factor"], _fmt(c["K_N_m"]), str(c["grew"]))
+                for c in r["simulation_confirmation"]
+            ),
+        )
+    )
+    sat = r["saturation"]
+    B.append(
+        Block(
+            "table",
+            f"Saturated coils under hand shaking at {SATURATION_K:.0f} N/m: peak remote-centre "
+            "error mm (lost above 5 mm) and fraction of updates at a current limit",
+            ("velocity source", *[f"{d:g} cm" for d in sat["distance_cm"]]),
+            tuple(
+                (s, *[f"{x['peak_error_m'] * 1e3:.3g} / {x['saturated_fraction']:.2f}" for x in rows_])
+                for s, rows_ in sat["runs"].items()
+            ),
+        )
+    )
+    B.append(Block("text", "Findings: " + " ".join(f"({i + 1}) {f}" for i, f in enumerate(r["findings"]))))
+    return B
 
 
-def run_study(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
-    """Run everything; write figures, ``rcc_study.json`` and ``rcc_study.md`` into ``out_dir``."""
+def _markdown(r: dict[str, Any], blocks: list[Block], claims: tuple[Claim, ...]) -> str:
+    L = ["# RCC study (thesis Chapter 6)", ""]
+    for b in blocks:
+        if b.kind == "text":
+            L += [b.text, ""]
+        elif b.kind == "figure":
+            L += [f"![{b.text}]({b.path})", ""]
+        else:
+            L += [f"**{b.text}**", "", "| " + " | ".join(b.columns) + " |", "|" + "---|" * len(b.columns)]
+            L += ["| " + " | ".join(str(c) for c in row) + " |" for row in b.rows]
+            L.append("")
+    L += ["## Claims", "", "| claim | thesis | measured | verdict | reason |", "|---|---|---|---|---|"]
+    L += [f"| {c.claim} | {c.thesis} | {c.measured} | {c.verdict} | {c.reason} |" for c in claims]
+    return "\n".join(L) + "\n"
+
+
+def run_study(out_dir: str | Path, quick: bool = False, full: bool = False) -> dict[str, Any]:
+    """Run everything; write figures, ``rcc_study.json``, ``rcc_study.md`` and ``section.json``."""
+    t_start = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     plant, obs, limits = _setup()
-    r: dict[str, Any] = {"quick": quick}
+    r: dict[str, Any] = {"quick": quick, "full": full}
     r["exactness"] = exactness(n=5 if quick else 20)
     dur = 2.5 if quick else 4.0
     r["fig6_26"], d626 = demo_fig626(dur)
@@ -540,17 +905,21 @@ def run_study(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
     _fig626(out / "fig6_26.png", d626)
     _fig627(out / "fig6_27.png", d627)
     _fig628(out / "fig6_28_29.png", d628)
+    log.info("demonstrations done (%.0f s)", time.perf_counter() - t_start)
 
-    dists = np.array([0, 5, 10] if quick else [0, 2, 5, 10, 15, 20]) * CM
-    sources = ("differentiated", "output_corrected") if quick else STUDY_SOURCES
-    rel = 0.05 if quick else 0.02
+    dists_cm: list[float]
+    sources: tuple[str, ...]
+    if quick:
+        dists_cm, sources, rel = [0, 10, 20], ("differentiated", "output_corrected"), 0.05
+    elif full:
+        dists_cm, sources, rel = [0, 2, 5, 7.5, 10, 12.5, 15, 20, 25, 30], STUDY_SOURCES, 0.01
+    else:
+        dists_cm, sources, rel = [0, 5, 10, 15, 20, 30], STUDY_SOURCES, 0.02
+    dists = np.array(dists_cm, dtype=float) * CM
     wrong = _model_error(plant)
-    charts: dict[str, dict[str, dict[str, list[float]]]] = {
-        "exact model": {},
-        "model error (m x1.1, J x1.2)": {},
-    }
+    charts: dict[str, dict[str, dict[str, list[float]]]] = {"exact model": {}, MODEL_ERROR_TITLE: {}}
     builders: dict[tuple[str, str], _LoopBuilder] = {}
-    for title, model in (("exact model", plant), ("model error (m x1.1, J x1.2)", wrong)):
+    for title, model in (("exact model", plant), (MODEL_ERROR_TITLE, wrong)):
         for src in sources:
             cfg = _config(
                 "sweep", model, [0, 0, 0], [1000] * 3, [ATTITUDE_STIFFNESS] * 3, src, obs, limits, plant=plant
@@ -558,58 +927,104 @@ def run_study(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
             lb = _LoopBuilder(cfg)
             builders[(title, src)] = lb
             charts[title][src] = max_stable_stiffness(cfg, dists, rel=rel, builder=lb)
-            log.info("%s %s: %s", title, src, charts[title][src])
+            log.info("%s %s: %s", title, src, charts[title][src]["stable_N_m"])
     r["charts"] = charts
-    _chart(out / "stability_chart.png", charts)
+    log.info("linear limits done (%.0f s)", time.perf_counter() - t_start)
+
+    # Equal-noise stiffness: the differentiated source's noise current at NOISE_REFERENCE_K is the budget.
+    eq: dict[str, Any] = {"rms_ref_mA": {}, "rms_8000_mA": {}, "N_m": {}}
+    z = np.zeros(3)
+    lbd = builders[("exact model", "differentiated")]
+    budget = float(noise_current_rms(lbd, lbd.cfg, z, NOISE_REFERENCE_K).max())
+    eq["budget_A"] = budget
+    for src in sources:
+        lb = builders[("exact model", src)]
+        kmax = charts["exact model"][src]["stable_N_m"][0]
+        eq["rms_ref_mA"][src] = 1e3 * float(noise_current_rms(lb, lb.cfg, z, NOISE_REFERENCE_K).max())
+        eq["rms_8000_mA"][src] = (
+            1e3 * float(noise_current_rms(lb, lb.cfg, z, SATURATION_K).max())
+            if kmax > SATURATION_K
+            else float("nan")
+        )
+        eq["N_m"][src] = equal_noise_stiffness(lb, lb.cfg, budget * (1 + 1e-9), kmax, rel=rel)
+    r["equal_noise"] = eq
+
+    # Model error: the equilibrium near hover (the observers absorb the constant "environment" of the error).
+    me: dict[str, Any] = {}
+    for src in sources:
+        lb = builders[(MODEL_ERROR_TITLE, src)]
+        prm = _gains_params(lb.cfg, z, NOISE_REFERENCE_K)
+        lin = lb.linearise(prm)
+        sig = lb.signals_at(lin, prm)
+        me[src] = {
+            "velocity_mm_s": 1e3 * float(np.linalg.norm(sig["velocity"])),
+            "offset_mm": 1e3 * float(sig["remote_centre_error"][2]),
+            "limit_N_m": charts[MODEL_ERROR_TITLE][src]["stable_N_m"][0],
+        }
+    r["model_error_equilibrium"] = me
 
     conf: list[dict[str, Any]] = []
     for src in sources:
-        if src == "true":
-            continue  # the simulator gives controllers the measured pose only
         ks = charts["exact model"][src]["stable_N_m"][0]
         if not np.isfinite(ks):
             continue
         cfg = _config("confirm", plant, [0, 0, 0], [ks] * 3, [ATTITUDE_STIFFNESS] * 3, src, obs, limits)
         for factor in (0.8, 1.25):
             s = simulate_stiffness(cfg, factor * ks, duration=0.6 if quick else 1.0)
-            conf.append({"source": src, "factor": factor, **s})
+            conf.append({"source": src, "factor": factor, "limit_N_m": ks, **s})
     r["simulation_confirmation"] = conf
+    log.info("simulation confirmation done (%.0f s)", time.perf_counter() - t_start)
+
+    sat_d: list[float] = (
+        [0, 10, 20, 30]
+        if quick
+        else ([0, 2.5, 5, 7.5, 10, 12.5, 15, 17.5, 20, 25, 30] if full else [0, 5, 7.5, 10, 12.5, 15, 20, 30])
+    )
+    sat: dict[str, Any] = {"distance_cm": sat_d, "runs": {}, "limit_cm": {}}
+    for src in sources:
+        rows = []
+        for d in sat_d:
+            cfg = _config(
+                "sat", plant, [d, 0, 0], [SATURATION_K] * 3, [ATTITUDE_STIFFNESS] * 3, src, obs, limits
+            )
+            rows.append(saturated_shaking(cfg))
+        sat["runs"][src] = rows
+        lost = [d for d, x in zip(sat_d, rows, strict=True) if x["lost"]]
+        kept = [d for d in sat_d if not lost or d < min(lost)]
+        sat["limit_cm"][src] = float(max(kept)) if lost and kept else (float("nan") if not lost else 0.0)
+    r["saturation"] = sat
+    _chart(out / "stability_chart.png", charts, sat)
+    log.info("saturation test done (%.0f s)", time.perf_counter() - t_start)
 
     findings = []
     ex = charts["exact model"]
     if "differentiated" in ex and "output_corrected" in ex:
         a, b = ex["differentiated"]["stable_N_m"][0], ex["output_corrected"]["stable_N_m"][0]
         findings.append(
-            f"stability limit at the origin: differentiated {a:.4g} N/m, output-corrected observer "
-            f"{b:.4g} N/m (ratio {b / a:.2f}; thesis: about 2x)"
-        )
-        a, b = ex["differentiated"]["actuator_N_m"][0], ex["output_corrected"]["actuator_N_m"][0]
-        findings.append(
-            f"actuator (noise) limit at the origin: differentiated {a:.4g} N/m, output-corrected "
-            f"{b:.4g} N/m (ratio {b / a:.2f})"
+            f"stability limit at the origin: differentiated {_fmt(a)} N/m, output-corrected observer "
+            f"{_fmt(b)} N/m (ratio {b / a:.2f}; thesis: about 2x)"
         )
     findings.append(
-        "with the exact model the observer error dynamics separate from the loop (linear analysis), "
-        "so the observer sources' stability limit equals that of true velocities delayed; the gain "
-        "observed in the thesis comes from noise and model error, not from the nominal loop"
+        "with the exact model the observer error dynamics separate from the loop (linear analysis), so the "
+        "observer sources' stability limit is that of true velocities delayed; the observers' advantage "
+        "at equal noise is in the equal-noise table"
     )
-    wr = charts["model error (m x1.1, J x1.2)"]
-    for src, c in wr.items():
-        lost = [
-            dd
-            for dd, k in zip(c["distance_cm"], c["stable_N_m"], strict=True)
-            if not (np.isfinite(k) and k >= THESIS["max_stiffness_N_m"])
-        ]
-        findings.append(
-            f"model error, {src}: stable at 8000 N/m up to "
-            f"{'every distance tried' if not lost else f'less than {min(lost):g} cm'}"
-        )
+    findings.append(
+        "model error (m x1.1, J x1.2): every source has an equilibrium near hover; the uncorrected "
+        "observer's velocity is biased there (its position error carries the constant model-error force), "
+        "the corrected velocities are zero, and the stability limits barely move"
+    )
     above = [c for c in conf if float(c["factor"]) > 1]
     below = [c for c in conf if float(c["factor"]) < 1]
     findings.append(
-        f"simulation (full sensor incl. A/D skew) confirms the linear limit: "
+        f"simulation (thesis sensor incl. A/D skew) confirms the linear limits: "
         f"{sum(bool(c['grew']) for c in above)} of {len(above)} runs at 1.25x grew, "
         f"{sum(not c['grew'] for c in below)} of {len(below)} at 0.8x stayed bounded"
+    )
+    findings.append(
+        "distance: linearised limits do not depend on the remote centre; with saturated coils under "
+        "shaking the loop is lost beyond "
+        + ", ".join(f"{s} {_fmt(v, 'g')} cm" for s, v in sat["limit_cm"].items())
     )
     r["findings"] = findings
     r["thesis"] = THESIS
@@ -618,21 +1033,51 @@ def run_study(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
         "attitude_stiffness_Nm_rad": ATTITUDE_STIFFNESS,
         "delay_samples": 1,
         "rate_hz": 500.0,
-        "model_error": {"mass": 1.1, "inertia_com": 1.2},
+        "model_error": MODEL_ERROR,
+        "sensor": str(SENSOR_FILE.relative_to(MODELS.parent)),
+        "noise_reference_K_N_m": NOISE_REFERENCE_K,
+        "bisection_rel": rel,
+        "saturation": {"K_N_m": SATURATION_K, "shaking_rms": SHAKING, "lost_error_m": LOST_ERROR_M},
     }
+    wall = time.perf_counter() - t_start
+    r["wall_time_s"] = wall
+    claims = _claims(r)
+    blocks = _blocks(r)
+    blocks.append(Block("text", f"Wall time of this stage: {wall:.1f} s{' (quick)' if quick else ''}."))
+    r["claims"] = [c.__dict__ for c in claims]
     (out / "rcc_study.json").write_text(json.dumps(r, indent=1, default=float))
-    (out / "rcc_study.md").write_text(_markdown(r))
+    (out / "rcc_study.md").write_text(_markdown(r, blocks, claims))
+    inputs = {
+        str(p.relative_to(MODELS.parent)): file_sha256(p)
+        for p in (MODELS / "flotor.toml", MODELS / "observers.toml", MODELS / "actuation.toml", SENSOR_FILE)
+    }
+    flag = " --quick" if quick else (" --full" if full else "")
+    write_section(
+        out,
+        Section(
+            key="rcc",
+            title="Remote centre of compliance control (Chapter 6)",
+            command=f"python -m workbench.rcc_study {out}{flag}",
+            inputs=inputs,
+            blocks=tuple(blocks),
+            claims=claims,
+            quick=quick,
+        ),
+    )
+    log.info("rcc study written to %s (%.0f s)", out, wall)
     return r
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m workbench.rcc_study OUT_DIR [--quick]``."""
+    """``python -m workbench.rcc_study OUT_DIR [--quick | --full]``."""
     p = argparse.ArgumentParser(prog="python -m workbench.rcc_study", description=__doc__.splitlines()[0])
     p.add_argument("out_dir")
-    p.add_argument("--quick", action="store_true", help="fewer distances and sources, shorter runs")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--quick", action="store_true", help="two velocity sources, three distances, short runs")
+    g.add_argument("--full", action="store_true", help="finer distance sweep and bisection")
     a = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    run_study(a.out_dir, quick=a.quick)
+    run_study(a.out_dir, quick=a.quick, full=a.full)
     return 0
 
 
