@@ -50,3 +50,32 @@ def test_bad_log_is_reported(tmp_path, capsys):
     p.write_text("t,x\n0,0\n")
     assert main_identify(parse(["identify", str(p)])) == 2
     assert "missing column(s)" in capsys.readouterr().err
+
+
+def test_ad_skew_option_changes_the_estimate_a_little(sim_log, capsys):
+    assert main_identify(parse(["identify", str(sim_log), "--json"])) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert main_identify(parse(["identify", str(sim_log), "--json", "--ad-skew"])) == 0
+    fixed = json.loads(capsys.readouterr().out)
+    assert fixed["mass"] != plain["mass"]
+    assert abs(fixed["mass"] - 0.604) < 0.01 * 0.604
+
+
+def test_quick_needs_study(sim_log, capsys):
+    assert main_identify(parse(["identify", str(sim_log), "--quick"])) == 2
+    assert "--quick applies to --study only" in capsys.readouterr().err
+
+
+def test_study_passes_quick_through(tmp_path, monkeypatch, capsys):
+    import workbench.chapter2 as c2
+
+    seen = {}
+
+    def fake_run_study(out, quick=False):
+        seen.update(out=out, quick=quick)
+        return {"wall_time_s": 0.0}
+
+    monkeypatch.setattr(c2, "run_study", fake_run_study)
+    assert main_identify(parse(["identify", "--study", str(tmp_path / "out"), "--quick"])) == 0
+    assert seen == {"out": str(tmp_path / "out"), "quick": True}
+    assert "section.json" in capsys.readouterr().out

@@ -73,3 +73,88 @@ def test_bad_arguments_are_named(rng, kwargs, match):
     args.update(kwargs)
     with pytest.raises(ValueError, match=match):
         prbs_wrench(rng, **args)
+
+
+def test_band_pass_leaves_out_the_low_frequencies(rng):
+    from workbench.excitation import prbs_channels
+
+    rate = 500.0
+    s = prbs_channels(rng, 50000, rate, 42.0, 25.0)
+    assert s.shape == (50000, 6) and np.all(s[0] == 0.0)
+    f, p = sig.welch(s, fs=rate, axis=0, nperseg=2048)
+    band = p[(f >= 25.0) & (f <= 42.0)].sum(axis=0)
+    low = p[f <= 10.0].sum(axis=0)
+    assert np.all(low < 1e-2 * band)
+    assert np.abs(s.mean(axis=0)).max() < 0.01
+
+
+def test_shaped_excitation_levels_and_force_point():
+    from workbench.excitation import ShapedExcitation, prbs_channels
+    from workbench.simulate import Excitation
+
+    levels = np.array([2.0, 1.0, 0.5, 0.03, 0.02, 0.01])
+    base = Excitation(1.0, 1.0, 42.0, seed=3, force_point_m=(0.0, 0.0, 0.02))
+    exc = ShapedExcitation.with_amplitudes(base, levels, low_hz=25.0)
+    np.testing.assert_allclose(exc.axis_amplitudes, levels, rtol=1e-15)
+    w = exc.samples(1000, 500.0)
+    s = prbs_channels(np.random.default_rng(3), 1000, 500.0, 42.0, 25.0) * levels
+    np.testing.assert_allclose(w[:, :3], s[:, :3], rtol=1e-15)
+    # the force acts at (0, 0, 2 cm): its moment r x f is part of the wrench about the origin
+    np.testing.assert_allclose(
+        w[:, 3:], s[:, 3:] + np.cross([0.0, 0.0, 0.02], s[:, :3]), rtol=1e-12, atol=1e-15
+    )
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [({"axis_gain": (1.0, -1.0, 1.0, 1.0, 1.0, 1.0)}, "axis_gain"), ({"low_hz": 50.0}, "low_hz")],
+)
+def test_shaped_excitation_rejects_bad_fields(kwargs, match):
+    from workbench.excitation import ShapedExcitation
+
+    with pytest.raises(ValueError, match=match):
+        ShapedExcitation(1.0, 1.0, 42.0, **kwargs)
+
+
+def test_design_amplitudes_decoupled_channels_fill_their_limits(rng):
+    """Channel j drives only output j: each level is its limit over its peak response (the optimum)."""
+    from workbench.excitation import design_amplitudes
+
+    T = 2000
+    R = np.zeros((T, 3, 3))
+    for j in range(3):
+        R[:, j, j] = rng.normal(0, 1 + j, T)
+    limits = np.array([1.0, 2.0, 0.5])
+    a = design_amplitudes(R, limits)
+    expected = limits / np.abs(R[:, [0, 1, 2], [0, 1, 2]]).max(axis=0)
+    np.testing.assert_allclose(a, expected, rtol=2e-3)
+
+
+def test_design_amplitudes_coupled_limits_and_offsets_are_met(rng):
+    from workbench.excitation import design_amplitudes
+
+    T, J, n_out = 3000, 4, 5
+    R = rng.normal(0, 1, (T, J, n_out)) * rng.uniform(0.1, 2.0, (1, J, n_out))
+    limits = rng.uniform(0.5, 2.0, n_out)
+    offsets = np.array([0.0, 0.3, -0.2, 0.0, 0.1]) * limits
+    a = design_amplitudes(R, limits, offsets)
+    y = np.abs(offsets + np.einsum("tji,j->ti", R, a)).max(axis=0)
+    assert np.all(a > 0)
+    assert np.all(y <= limits * (1 + 1e-9))
+    assert np.max(y / limits) > 0.999  # some limit is active: nothing is left on the table
+    # the optimum of the log-volume beats a common scaling of equal levels
+    ones = np.einsum("tji,j->ti", R, np.ones(J))
+    s = np.min((limits - np.abs(offsets)) / np.abs(ones).max(axis=0))
+    assert np.sum(np.log(a)) > J * np.log(s)
+
+
+def test_design_amplitudes_rejects_bad_input(rng):
+    from workbench.excitation import design_amplitudes
+
+    R = rng.normal(size=(10, 2, 3))
+    with pytest.raises(ValueError, match="limits"):
+        design_amplitudes(R, [1.0, -1.0, 1.0])
+    with pytest.raises(ValueError, match="offsets"):
+        design_amplitudes(R, [1.0, 1.0, 1.0], [0.0, 2.0, 0.0])
+    with pytest.raises(ValueError, match="shape"):
+        design_amplitudes(R[0], [1.0, 1.0, 1.0])

@@ -237,3 +237,77 @@ def test_result_dictionary(clean_log):
     assert set(d) >= {"mass", "com", "inertia", "condition_number", "physically_consistent", "std_errors"}
     assert np.asarray(d["inertia"]).shape == (3, 3)
     assert set(d["std_errors"]["theta"]) == set(rb.THETA_NAMES)
+
+
+@pytest.mark.parametrize("shift", [0.25, 0.5, 1.3, -0.2])
+def test_resample_ahead_reads_a_band_limited_signal_later(shift):
+    t = np.arange(2000) / 500.0
+    for f in (5.0, 40.0):
+        x = np.sin(2 * np.pi * f * t)
+        y = idf.resample_ahead(x, shift)
+        exact = np.sin(2 * np.pi * f * (t + shift / 500.0))
+        # 6-point Lagrange: error ~ (omega dt)^6; at 40 Hz and 500 Hz about 1e-4
+        assert np.abs(y - exact)[10:-10].max() < (1e-4 if f > 10 else 1e-9)
+
+
+def test_sample_age_correction_undoes_a_known_acquisition_skew(clean_log, flotor):
+    """A log whose coordinates were read early (each by its own age) identifies like the original once the
+    ages are given; ignoring them biases the estimate."""
+    age = np.array([500, 400, 300, 200, 100, 0]) * 1e-6
+    dt = clean_log.dt
+    p = np.column_stack([idf.resample_ahead(clean_log.position[:, j], -age[j] / dt) for j in range(3)])
+    phi = idf._qlog(clean_log.attitude)
+    phi = np.column_stack([idf.resample_ahead(phi[:, j], -age[3 + j] / dt) for j in range(3)])
+    q = idf._qexp(phi)
+    skewed = log_from_arrays(
+        {
+            "t": clean_log.t,
+            **{c: p[:, j] for j, c in enumerate("xyz")},
+            **{c: q[:, j] for j, c in enumerate(("qw", "qx", "qy", "qz"))},
+            **{c: clean_log.wrench[:, j] for j, c in enumerate(("fx", "fy", "fz", "tx", "ty", "tz"))},
+        },
+        source="skewed",
+    )
+    ref = idf.identify(clean_log, "ls")
+    raw = idf.identify(skewed, "ls")
+    fixed = idf.identify(skewed, "ls", sample_age_s=age)
+    err = lambda r: np.abs(r.inertia - ref.inertia).max()  # noqa: E731
+    assert err(fixed) < 0.1 * err(raw)
+    assert err(fixed) < 1e-3 * np.abs(flotor.inertia).max()
+    with pytest.raises(idf.IdentificationError, match="sample_age_s"):
+        idf.identify(skewed, "ls", sample_age_s=age[:5])
+
+
+def test_consistent_estimate_equals_ls_when_ls_is_consistent(clean_log):
+    ls = idf.identify(clean_log, "ls")
+    cons = idf.identify(clean_log, "consistent")
+    assert ls.physically_consistent and cons.unconstrained_consistent
+    np.testing.assert_array_equal(cons.theta, ls.theta)
+
+
+def test_equations_about_another_point_give_the_same_body(clean_log, flotor):
+    """Parameters about a body point map back to those about the origin exactly (parallel-axis theorem),
+    and least squares about that point recovers the body from noise-free data."""
+    r = np.array([0.002, -0.001, 0.03])
+    d = flotor.com - r
+    Sd = np.array([[0, -d[2], d[1]], [d[2], 0, -d[0]], [-d[1], d[0], 0]])
+    J_r = flotor.inertia_com - flotor.mass * Sd @ Sd
+    theta_r = np.concatenate([[flotor.mass], flotor.mass * d, J_r[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]])
+    np.testing.assert_allclose(idf.origin_transform(r) @ theta_r, flotor.theta, rtol=1e-12, atol=1e-15)
+    m = idf.motion_from_log(clean_log, prefilter="none")
+    moved = idf.about_point(m, r)
+    A = idf.regressor_rows(moved.a_minus_g, moved.omega, moved.omega_dot)
+    direct = idf.regressor_rows(m.a_minus_g, m.omega, m.omega_dot)
+    # The model about r is the model about the origin moved: the residuals obey tau_r = tau_o - r x f.
+    res_r = A @ theta_r - moved.wrench
+    res_o = direct @ flotor.theta - m.wrench
+    np.testing.assert_allclose(res_r[:, :3], res_o[:, :3], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(res_r[:, 3:], res_o[:, 3:] - np.cross(r, res_o[:, :3]), rtol=1e-9, atol=1e-12)
+    ls = idf.least_squares(m, rate_hz=500, reference_point_m=r)
+    assert abs(ls.mass - flotor.mass) < 1e-4 * flotor.mass
+    assert np.linalg.norm(ls.com - flotor.com) < 1e-6
+    rls, hist = idf.recursive_least_squares(m, rate_hz=500, reference_point_m=r, history=True)
+    np.testing.assert_allclose(hist[-1], rls.theta)
+    assert np.linalg.norm(rls.com - flotor.com) < 1e-5
+    with pytest.raises(idf.IdentificationError, match="reference point"):
+        idf.about_point(m, [0.0, 0.0])

@@ -1,4 +1,5 @@
-"""Benchmarks of identification: batch least squares on one million samples, and one RLS update."""
+"""Benchmarks of identification: batch least squares on one million samples, one RLS update, and the
+excitation design for a 14 s log."""
 
 from __future__ import annotations
 
@@ -39,7 +40,15 @@ def bench() -> list[tuple[str, float, str]]:
     for k in range(A.shape[0]):
         rls.update(A[k], small.wrench[k])
     t_rls = (time.perf_counter() - t0) / A.shape[0]
+    from workbench.excitation import design_amplitudes
+
+    rng = np.random.default_rng(2)
+    R = rng.normal(0, 1, (7000, 6, 12)) * rng.uniform(0.1, 2.0, (1, 6, 12))
+    t0 = time.perf_counter()
+    design_amplitudes(R, np.ones(12))
+    t_design = time.perf_counter() - t0
     return [
         ("identification: batch LS, 1e6 samples (incl. diagnostics)", t_ls, "s"),
         ("identification: one RLS update (6 rows, 10 parameters)", t_rls * 1e6, "us"),
+        ("identification: excitation design, 6 channels x 12 outputs x 7000 samples", t_design, "s"),
     ]

@@ -2,8 +2,13 @@
 
 ``--json`` prints one JSON object: ``mass`` (kg), ``com`` (m, body frame), ``inertia`` (3x3, kg m^2, about the
 flotor origin), ``condition_number``, ``physically_consistent``, ``std_errors`` (per parameter) and more
-diagnostics. Without it, a readable table (thesis units: kg, cm, g m^2). ``workbench identify --study OUT``
-runs the Chapter 2 reproduction (:mod:`workbench.chapter2`) and writes it under ``OUT``.
+diagnostics. Without it, a readable table (thesis units: kg, cm, g m^2). ``--ad-skew`` resamples the pose
+coordinates at the sample instant from the multiplexed A/D timing of the workbench's sensor model (x read
+0.5 ms before the sample instant, then 0.1 ms apart, rz at it; thesis 2.4.2).
+
+``workbench identify --study OUT [--quick]`` runs the Chapter 2 reproduction (:mod:`workbench.chapter2`) and
+writes its report section (``OUT/section.json`` and figures), identified models, logs and ``summary.md``
+under ``OUT``; ``--quick`` shortens it for ``make report QUICK=1`` (marked so in the section).
 """
 
 from __future__ import annotations
@@ -47,7 +52,13 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--cutoff-hz", type=float, default=DEFAULT_CUTOFF_HZ, help="prefilter cutoff, Hz")
     p.add_argument("--actuation", default=None, help="actuation model TOML for logs with coil currents")
+    p.add_argument(
+        "--ad-skew",
+        action="store_true",
+        help="correct the multiplexed A/D timing of the sensor model (coordinates read 0.5..0 ms early)",
+    )
     p.add_argument("--study", metavar="OUT", default=None, help="run the Chapter 2 reproduction into OUT")
+    p.add_argument("--quick", action="store_true", help="with --study: the shortened study (QUICK=1)")
     p.set_defaults(func=main_identify)
     return p
 
@@ -98,10 +109,14 @@ def main_identify(args: argparse.Namespace) -> int:
     if args.study is not None:
         from workbench.chapter2 import run_study
 
-        run_study(args.study)
-        _LOG.info("Chapter 2 reproduction written under %s", args.study)
-        sys.stdout.write(f"{args.study}/summary.md\n")
+        summary = run_study(args.study, quick=args.quick)
+        _LOG.info("Chapter 2 reproduction written under %s (%.1f s)", args.study, summary["wall_time_s"])
+        sys.stdout.write(f"{args.study}/section.json\n{args.study}/summary.md\n")
         return 0
+    if args.quick:
+        _LOG.error("identify: --quick applies to --study only")
+        sys.stderr.write("error: --quick applies to --study only\n")
+        return 2
     if args.log is None:
         _LOG.error("identify: give a LOG file (or --study OUT)")
         return 2
@@ -112,7 +127,12 @@ def main_identify(args: argparse.Namespace) -> int:
 
             actuation = load_actuation(args.actuation)
         log = read_log(args.log, actuation=actuation)
-        r = identify(log, args.method, prefilter=args.prefilter, cutoff_hz=args.cutoff_hz)
+        age = None
+        if args.ad_skew:
+            from workbench.sensor import SKEW_OFFSETS_S
+
+            age = SKEW_OFFSETS_S
+        r = identify(log, args.method, prefilter=args.prefilter, cutoff_hz=args.cutoff_hz, sample_age_s=age)
     except (LogFormatError, IdentificationError, ValueError) as exc:
         _LOG.error("%s", exc)
         sys.stderr.write(f"error: {exc}\n")

@@ -14,13 +14,16 @@ regressor of :data:`workbench.rigid_body.regressor`. The motion terms are comput
   ``log(q_k^* q_k+1)`` between samples (the mean and the difference of two neighbouring ones);
 * timing: a log row at ``t_k`` holds the wrench applied over ``[t_k, t_k+1)``, and a central difference at
   ``t_k`` averages the motion over ``[t_k-1, t_k+1]`` with a triangular weight, so it is paired with the
-  mean of the wrenches of rows ``k-1`` and ``k`` (the equation key, "Logs from a rig").
+  mean of the wrenches of rows ``k-1`` and ``k`` (the equation key, "Logs from a rig");
+* acquisition timing (optional, ``sample_age_s``): a multiplexed A/D converter reads the pose coordinates
+  one after another (2.4.2); given how long before ``t_k`` each was read, the prefiltered coordinates are
+  resampled at ``t_k`` by Lagrange interpolation (:func:`resample_ahead`).
 
 Estimators: :func:`least_squares` (QR of the stacked regressor, accumulated blockwise so that a million
 samples fit in memory, with diagnostics), :class:`RecursiveLeastSquares` and :func:`recursive_least_squares`
 (forgetting factor 0.9999, symmetric Joseph-form covariance update), and :func:`consistent_least_squares`
 (least squares subject to a positive definite pseudo-inertia matrix, the LMI of Wensing, Kim and Slotine
-2017, solved by cvxpy with Clarabel).
+2017, solved by cvxpy with Clarabel when the plain estimate violates it).
 
 Rows are weighted to make force and torque residuals commensurate: torque rows are divided by a reference
 length (:data:`TORQUE_LENGTH_M`), the same in every estimator so that their results can be compared.
@@ -28,13 +31,15 @@ length (:data:`TORQUE_LENGTH_M`), the same in every estimator so that their resu
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
+import scipy.linalg
 import scipy.signal as sig
 
 from workbench.log_format import IdentificationLog
@@ -54,6 +59,7 @@ __all__ = [
     "Motion",
     "PoorExcitationError",
     "RecursiveLeastSquares",
+    "about_point",
     "butterworth_prefilter",
     "consistent_least_squares",
     "elliptic_prefilter",
@@ -64,9 +70,11 @@ __all__ = [
     "motion_from_log",
     "noise_bias_prediction",
     "normal_equations",
+    "origin_transform",
     "pseudo_inertia",
     "recursive_least_squares",
     "regressor_rows",
+    "resample_ahead",
     "stacked_regressor",
 ]
 
@@ -199,6 +207,46 @@ def _unit_dc(sos: np.ndarray) -> np.ndarray:
     return sos
 
 
+# -- acquisition timing ---------------------------------------------------------------------------------
+
+#: Points of the Lagrange interpolator that resamples skewed coordinates (order 5: at 40 Hz and 500 Hz
+#: its error is about 1e-4 of the signal, against the 13 % phase error of a 0.5 ms skew left alone).
+LAGRANGE_POINTS = 6
+
+
+def resample_ahead(x: np.ndarray, shift_samples: float) -> np.ndarray:
+    """``x`` read ``shift_samples`` later: ``y[k] ~ x(k + shift)``, by centred Lagrange interpolation.
+
+    For a band-limited (prefiltered) signal sampled well above its band. Near the ends the samples are
+    held (those rows are trimmed afterwards).
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,)
+        Regularly sampled signal.
+    shift_samples : float
+        Advance, samples (may be negative or exceed one).
+    """
+    whole = math.floor(shift_samples)
+    frac = shift_samples - whole
+    half = LAGRANGE_POINTS // 2
+    nodes = np.arange(-half + 1, half + 1)  # -2 .. 3 for six points: centred on [0, 1]
+    weights = np.array(
+        [
+            np.prod([(frac - nodes[j]) / (nodes[i] - nodes[j]) for j in range(nodes.size) if j != i])
+            for i in range(nodes.size)
+        ]
+    )
+    pad = half + abs(whole) + 1
+    xp = np.pad(np.asarray(x, dtype=float), pad, mode="edge")
+    n = x.shape[0]
+    out = np.zeros(n)
+    for w, m in zip(weights, nodes, strict=True):
+        start = pad + whole + m
+        out += w * xp[start : start + n]
+    return out
+
+
 # -- motion from a log ----------------------------------------------------------------------------------
 
 
@@ -242,6 +290,7 @@ def motion_from_log(
     delay_samples: float | None = None,
     filter_wrench: bool = True,
     trim_s: float = 0.1,
+    sample_age_s: Sequence[float] | None = None,
 ) -> Motion:
     """Differentiate a log's poses and align its wrench (see the module docstring).
 
@@ -268,6 +317,13 @@ def motion_from_log(
         only the poses, as the thesis did; online, the group delay is then compensated as a pure delay.
     trim_s : float
         Samples within this time of either end are dropped (filter transients), s.
+    sample_age_s : sequence of 6 floats, optional
+        Known acquisition timing: how long before ``t_k`` each pose coordinate ``(x, y, z, rx, ry, rz)``
+        of row ``k`` was read, s (a multiplexed A/D converter reads them one after another, 2.4.2; the
+        sensor model's ``workbench.sensor.SKEW_OFFSETS_S``). After prefiltering, each coordinate is
+        resampled at ``t_k`` (:func:`resample_ahead`), so that all of them and the wrench refer to the
+        same instant. Online this needs ``LAGRANGE_POINTS // 2`` samples of look-ahead: the estimate runs
+        that many samples (6 ms at 500 Hz) later. ``None`` (default): take every coordinate at ``t_k``.
 
     Returns
     -------
@@ -295,6 +351,17 @@ def motion_from_log(
             delay = group_delay_samples(sos, rate, cutoff_hz / 2) if delay_samples is None else delay_samples
     elif prefilter != "none":
         raise IdentificationError(f"prefilter must be 'elliptic', 'butterworth' or 'none', got {prefilter!r}")
+    if sample_age_s is not None:
+        age = np.asarray(sample_age_s, dtype=float)
+        if age.shape != (6,) or not np.all(np.isfinite(age)) or np.any(np.abs(age) >= dt * n / 4):
+            raise IdentificationError(
+                f"{log.source}: sample_age_s must be 6 finite times (s) for x, y, z, rx, ry, rz, much "
+                f"shorter than the log, got {sample_age_s!r}"
+            )
+        # Small rotations about q_ref: the body-frame rotation-vector components read by the sensor are
+        # those of phi to first order, so each can be shifted in time on its own.
+        p = np.column_stack([resample_ahead(p[:, j], age[j] / dt) for j in range(3)])
+        phi = np.column_stack([resample_ahead(phi[:, j], age[3 + j] / dt) for j in range(3)])
     qf = _qmul(q_ref[None, :], _qexp(phi))
 
     # Central differences at k = 1 .. n-2.
@@ -317,7 +384,7 @@ def motion_from_log(
         src = k - delay
         w_aligned = np.column_stack([np.interp(src, k, w_aligned[:, j]) for j in range(6)])
 
-    margin = max(round(trim_s * rate), math.ceil(delay) + 1)
+    margin = max(round(trim_s * rate), math.ceil(delay) + 1, LAGRANGE_POINTS)
     keep = slice(margin, max(margin, k.size - margin))
     if k[keep].size < 10:
         raise IdentificationError(
@@ -528,6 +595,55 @@ def is_physically_consistent(theta: np.ndarray) -> bool:
     return bool(np.linalg.eigvalsh(S @ pseudo_inertia(theta) @ S).min() > PSEUDO_INERTIA_MIN)
 
 
+# -- the reference point of the equations -----------------------------------------------------------------
+
+
+def about_point(motion: Motion, point_m: Any) -> Motion:
+    """The same data written as the Newton–Euler equations about the body point ``r`` instead of the origin.
+
+    The regressor (2.10) holds about any body point: with ``a_r = a_o + omega_dot x r + omega x (omega x r)``
+    the acceleration of ``r`` and the torque about ``r``, ``tau_r = tau_o - r x f``, its parameters are
+    ``[m, m (c - r), J_r]``. Least squares on these rows weighs the equations differently: with ``r`` near
+    the centre of mass, the torque rows no longer carry ``m (c - o) x a``, so the differentiated position
+    noise in ``a`` hardly enters them. :func:`origin_transform` maps the parameters back.
+    """
+    r = np.asarray(point_m, dtype=float)
+    if r.shape != (3,) or not np.all(np.isfinite(r)):
+        raise IdentificationError(
+            f"reference point must be 3 finite numbers (m, body frame), got {point_m!r}"
+        )
+    a_r = motion.a_minus_g + np.cross(motion.omega_dot, r) + np.cross(motion.omega, np.cross(motion.omega, r))
+    w = np.array(motion.wrench, dtype=float)
+    w[:, 3:] -= np.cross(r, w[:, :3])
+    return Motion(motion.index, a_r, motion.omega, motion.omega_dot, w)
+
+
+def origin_transform(point_m: Any) -> np.ndarray:
+    """The 10x10 matrix ``T`` with ``theta_o = T theta_r``: parameters about the body point ``r`` to those
+    about the origin (``m c = m (c - r) + m r``; ``J_o = J_r - [h x][r x] - [r x][h x] - m [r x]^2`` with
+    ``h = m (c - r)``, the parallel-axis theorem (2.5) applied twice)."""
+    r = np.asarray(point_m, dtype=float)
+    Sr = _skew_rows(r[None, :])[0]
+
+    def move(th: np.ndarray) -> np.ndarray:
+        m, h = th[0], th[1:4]
+        J = np.array([[th[4], th[5], th[6]], [th[5], th[7], th[8]], [th[6], th[8], th[9]]])
+        Sh = _skew_rows(h[None, :])[0]
+        Jo = J - Sh @ Sr - Sr @ Sh - m * Sr @ Sr
+        return np.concatenate([[m], h + m * r, Jo[[0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2]]])
+
+    return np.column_stack([move(e) for e in np.eye(10)])
+
+
+def _moved_to_origin(result: IdentificationResult, T: np.ndarray, cov: np.ndarray) -> IdentificationResult:
+    theta = T @ result.theta
+    se = np.sqrt(np.maximum(np.diag(T @ cov @ T.T), 0.0))
+    ok = is_physically_consistent(theta)
+    return dataclasses.replace(
+        result, theta=theta, std_error=se, physically_consistent=ok, unconstrained_consistent=ok
+    )
+
+
 # -- batch least squares -----------------------------------------------------------------------------------
 
 
@@ -543,7 +659,8 @@ class _Reduced:
 def _reduce(motion: Motion) -> _Reduced:
     Rz: Any = np.zeros((0, 11))
     for A, y in _blocks(motion):
-        Rz = np.linalg.qr(np.vstack([Rz, np.column_stack([A, y])]), mode="r")[:11]
+        block = np.asfortranarray(np.vstack([Rz, np.column_stack([A, y])]))  # LAPACK's layout: no copy
+        Rz = scipy.linalg.qr(block, mode="r", overwrite_a=True, check_finite=False)[0][:11]
     if Rz.shape[0] < 11:
         raise IdentificationError("fewer regressor rows than parameters")
     return _Reduced(R=Rz[:10, :10], z=Rz[:10, 10], rss0=float(Rz[10, 10] ** 2))
@@ -575,8 +692,9 @@ def _excitation(R: np.ndarray) -> tuple[float, float, tuple[str, ...]]:
 
 def _hac_std_errors(
     motion: Motion, theta: np.ndarray, R: np.ndarray, lags: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Newey–West standard errors of theta and the residual RMS per axis (unweighted units)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Newey–West standard errors of theta, the residual RMS per axis (unweighted units) and the
+    covariance matrix of theta."""
     scores = np.zeros((motion.n_samples, 10))
     sq = np.zeros(6)
     s0 = 0
@@ -593,7 +711,7 @@ def _hac_std_errors(
     Rinv = np.linalg.inv(R)
     info_inv = Rinv @ Rinv.T
     cov = info_inv @ S @ info_inv
-    return np.sqrt(np.maximum(np.diag(cov), 0.0)), np.sqrt(sq / motion.n_samples)
+    return np.sqrt(np.maximum(np.diag(cov), 0.0)), np.sqrt(sq / motion.n_samples), cov
 
 
 def _hac_lags(n: int, rate_hz: float, cutoff_hz: float) -> int:
@@ -618,6 +736,7 @@ def least_squares(
     cutoff_hz: float = DEFAULT_CUTOFF_HZ,
     source: str = "log",
     check_excitation: bool = True,
+    reference_point_m: Any = None,
 ) -> IdentificationResult:
     """Offline least squares (2.15) on the stacked, weighted regressor, solved through its QR factor.
 
@@ -632,20 +751,29 @@ def least_squares(
     check_excitation : bool
         Raise :class:`PoorExcitationError` when the scaled condition number exceeds
         ``IDENTIFICATION_CONDITION_MAX``.
+    reference_point_m : array-like (3,), optional
+        Write the equations about this body point (:func:`about_point`), m; the result is mapped back to
+        the origin (:func:`origin_transform`). Condition numbers and residuals are those of the rows about
+        the point. Default: about the origin, as the thesis.
 
     Raises
     ------
     PoorExcitationError
         Naming the least-excited parameter directions.
     """
+    if reference_point_m is not None:
+        motion = about_point(motion, reference_point_m)
     red = _reduce(motion)
     cond_raw, cond, weak = _excitation(red.R)
     if check_excitation:
         _check_excitation(cond, weak, source)
     theta = np.linalg.lstsq(red.R, red.z, rcond=None)[0]
-    se, rms = _hac_std_errors(motion, theta, red.R, _hac_lags(motion.n_samples, rate_hz, cutoff_hz))
+    se, rms, cov = _hac_std_errors(motion, theta, red.R, _hac_lags(motion.n_samples, rate_hz, cutoff_hz))
     ok = is_physically_consistent(theta)
-    return IdentificationResult("ls", theta, se, cond_raw, cond, weak, rms, ok, ok, motion.n_samples)
+    result = IdentificationResult("ls", theta, se, cond_raw, cond, weak, rms, ok, ok, motion.n_samples)
+    if reference_point_m is not None:
+        result = _moved_to_origin(result, origin_transform(reference_point_m), cov)
+    return result
 
 
 # -- physically consistent least squares -------------------------------------------------------------------
@@ -663,7 +791,7 @@ def consistent_least_squares(
 
     ``min |R theta - z|^2  s.t.  P(theta) >= PSEUDO_INERTIA_MIN I`` (in scaled coordinates), solved by cvxpy
     with Clarabel. ``unconstrained_consistent`` of the result tells whether the plain least-squares estimate
-    already satisfied the constraint (then both coincide up to solver accuracy).
+    already satisfied the constraint; then it is the optimum and is returned without calling the solver.
     """
     import cvxpy as cp
 
@@ -673,6 +801,12 @@ def consistent_least_squares(
         _check_excitation(cond, weak, source)
     theta_ls = np.linalg.lstsq(red.R, red.z, rcond=None)[0]
     unconstrained_ok = is_physically_consistent(theta_ls)
+    if unconstrained_ok:
+        # The problem is convex and its unconstrained minimiser is feasible, so it is the optimum.
+        se, rms, _ = _hac_std_errors(motion, theta_ls, red.R, _hac_lags(motion.n_samples, rate_hz, cutoff_hz))
+        return IdentificationResult(
+            "consistent", theta_ls, se, cond_raw, cond, weak, rms, True, True, motion.n_samples
+        )
 
     # Solve in scaled parameters (kg, kg L, kg L^2) so that the problem is well conditioned.
     Rs = red.R * _PARAM_SCALE[None, :]
@@ -695,7 +829,7 @@ def consistent_least_squares(
     if problem.status == cp.OPTIMAL_INACCURATE:
         _LOG.warning("%s: Clarabel reports an inaccurate optimum for the consistent estimate", source)
     theta = np.asarray(ts.value) * _PARAM_SCALE
-    se, rms = _hac_std_errors(motion, theta, red.R, _hac_lags(motion.n_samples, rate_hz, cutoff_hz))
+    se, rms, _ = _hac_std_errors(motion, theta, red.R, _hac_lags(motion.n_samples, rate_hz, cutoff_hz))
     return IdentificationResult(
         "consistent",
         theta,
@@ -745,6 +879,8 @@ class RecursiveLeastSquares:
                 f"RecursiveLeastSquares: initial_covariance must be > 0, got {initial_covariance!r}"
             )
         self.forgetting = float(forgetting)
+        self._eye10 = np.eye(10)
+        self._lam_eye: dict[int, np.ndarray] = {}  # lam * I per block size (the same numbers, kept)
         self._P = np.eye(10) * initial_covariance
         self._theta = np.zeros(10) if theta0 is None else np.asarray(theta0, dtype=float) / _PARAM_SCALE
         self.n_updates = 0
@@ -763,12 +899,15 @@ class RecursiveLeastSquares:
         """Fold in one sample: weighted regressor rows ``A`` (k x 10, SI), wrench ``y`` (k); return theta."""
         As = np.asarray(A, dtype=float) * _PARAM_SCALE[None, :]
         lam = self.forgetting
+        k = As.shape[0]
+        if k not in self._lam_eye:
+            self._lam_eye[k] = lam * np.eye(k)
         P = self._P
         PAt = P @ As.T
-        S = lam * np.eye(As.shape[0]) + As @ PAt
+        S = self._lam_eye[k] + As @ PAt
         K = np.linalg.solve(S, PAt.T).T
         self._theta = self._theta + K @ (np.asarray(y, dtype=float) - As @ self._theta)
-        IKA = np.eye(10) - K @ As
+        IKA = self._eye10 - K @ As
         P = (IKA @ P @ IKA.T + lam * (K @ K.T)) / lam
         self._P = 0.5 * (P + P.T)
         self.n_updates += 1
@@ -784,13 +923,18 @@ def recursive_least_squares(
     source: str = "log",
     check_excitation: bool = True,
     history: bool = False,
+    reference_point_m: Any = None,
 ) -> tuple[IdentificationResult, np.ndarray | None]:
     """Run :class:`RecursiveLeastSquares` over every sample of ``motion`` in time order.
 
     Diagnostics (condition number, weak directions, standard errors, residuals) are those of the
     (unweighted-in-time) data at the final estimate. Returns the result and, if ``history``, the estimate
-    after every sample (M x 10).
+    after every sample (M x 10). ``reference_point_m``: as for :func:`least_squares` (online, the point
+    must be known beforehand, e.g. from a pilot run); the estimates and the history are mapped back to the
+    origin.
     """
+    if reference_point_m is not None:
+        motion = about_point(motion, reference_point_m)
     rls = RecursiveLeastSquares(forgetting=forgetting)
     hist = np.zeros((motion.n_samples, 10)) if history else None
     i = 0
@@ -808,9 +952,14 @@ def recursive_least_squares(
     cond_raw, cond, weak = _excitation(red.R)
     if check_excitation:
         _check_excitation(cond, weak, source)
-    se, rms = _hac_std_errors(motion, theta, red.R, _hac_lags(motion.n_samples, rate_hz, cutoff_hz))
+    se, rms, cov = _hac_std_errors(motion, theta, red.R, _hac_lags(motion.n_samples, rate_hz, cutoff_hz))
     ok = is_physically_consistent(theta)
-    return IdentificationResult("rls", theta, se, cond_raw, cond, weak, rms, ok, ok, motion.n_samples), hist
+    result = IdentificationResult("rls", theta, se, cond_raw, cond, weak, rms, ok, ok, motion.n_samples)
+    if reference_point_m is not None:
+        T = origin_transform(reference_point_m)
+        result = _moved_to_origin(result, T, cov)
+        hist = None if hist is None else hist @ T.T
+    return result, hist
 
 
 # -- one call from a log ----------------------------------------------------------------------------------
@@ -827,6 +976,7 @@ def identify(
     align: bool = True,
     forgetting: float = FORGETTING_FACTOR,
     check_excitation: bool = True,
+    sample_age_s: Sequence[float] | None = None,
 ) -> IdentificationResult:
     """Identify the inertial parameters from a log.
 
@@ -847,12 +997,16 @@ def identify(
         RLS forgetting factor.
     check_excitation : bool
         Raise :class:`PoorExcitationError` on poor excitation.
+    sample_age_s : sequence of 6 floats, optional
+        Acquisition timing of the pose coordinates (see :func:`motion_from_log`), s.
     """
     if method not in ("ls", "rls", "consistent"):
         raise IdentificationError(f"method must be 'ls', 'rls' or 'consistent', got {method!r}")
     if prefilter is None:
         prefilter = "butterworth" if method == "rls" else "elliptic"
-    motion = motion_from_log(log, prefilter=prefilter, cutoff_hz=cutoff_hz, align=align)
+    motion = motion_from_log(
+        log, prefilter=prefilter, cutoff_hz=cutoff_hz, align=align, sample_age_s=sample_age_s
+    )
     kw: dict[str, Any] = {
         "rate_hz": log.rate_hz,
         "cutoff_hz": cutoff_hz,
