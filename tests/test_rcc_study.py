@@ -67,6 +67,30 @@ def test_observer_is_quieter_than_differentiation_at_equal_stiffness() -> None:
     assert rcc_study.noise_current_rms(lo, co, z, k).max() <= i_d.max()
 
 
+def test_lever_arm_carries_attitude_noise_into_the_coils() -> None:
+    """p_R = p + R r_R: with the 16-bit sensor's attitude error the noise current grows with |r_R|."""
+    from dataclasses import replace
+
+    from workbench.sensor import load_sensor_file
+
+    sn = load_sensor_file(rcc_study.SENSOR_16BIT)
+    cfg = replace(
+        _cfg("differentiated"),
+        position_noise_m=sn.position_noise_m,
+        attitude_noise_rad=sn.attitude_noise_rad,
+        position_quantum_m=sn.position_quantum_m,
+        attitude_quantum_rad=sn.attitude_quantum_rad,
+    )
+    lb = _LoopBuilder(cfg)
+    i0 = rcc_study.noise_current_rms(lb, cfg, np.zeros(3), 8000.0).max()
+    i20 = rcc_study.noise_current_rms(lb, cfg, np.array([0.2, 0, 0]), 8000.0).max()
+    assert i20 > 1.5 * i0
+    no_att = replace(cfg, attitude_noise_rad=0.0, attitude_quantum_rad=0.0)
+    j0 = rcc_study.noise_current_rms(lb, no_att, np.zeros(3), 8000.0).max()
+    j20 = rcc_study.noise_current_rms(lb, no_att, np.array([0.2, 0, 0]), 8000.0).max()
+    assert j20 == pytest.approx(j0, rel=0.05)  # without attitude noise the distance does not matter
+
+
 def test_saturated_shaking_loses_a_distant_centre_with_differentiation() -> None:
     near = rcc_study.saturated_shaking(_cfg("differentiated", (0, 0, 0), 8000.0), duration=1.0)
     far = rcc_study.saturated_shaking(_cfg("differentiated", (30, 0, 0), 8000.0))

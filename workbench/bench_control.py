@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from workbench.control import _LoopBuilder, load_control_config, rcc_controller
+from workbench.rigid_body import FlotorParams
 from workbench.simulate import Scenario, Simulator
 
 __all__ = ["bench"]
@@ -30,6 +32,15 @@ def bench() -> list[tuple[str, float, str]]:
     for _ in range(5):
         lb.linearise(cfg.params)
     lin_ms = (time.perf_counter() - t0) / 5 * 1e3
+    # With a model error the equilibrium is found by Newton (several Jacobian evaluations).
+    m = cfg.model.mass * 1.1
+    cx = np.cross(np.eye(3), cfg.model.com)
+    wrong = FlotorParams.create(m, cfg.model.com, cfg.model.inertia_com * 1.2 - m * cx @ cx)
+    lbw = _LoopBuilder(replace(cfg, model=wrong, plant=cfg.model))
+    t0 = time.perf_counter()
+    for _ in range(5):
+        lbw.linearise(cfg.params)
+    lin_err_ms = (time.perf_counter() - t0) / 5 * 1e3
     scn = Scenario("bench_rcc", 2.0, cfg.model, ctrl, computation_delay=True)
     sim = Simulator(scn, compiled=False)
     t0 = time.perf_counter()
@@ -38,5 +49,6 @@ def bench() -> list[tuple[str, float, str]]:
     return [
         ("rcc controller step (casadi VM, python call)", step_us, "us"),
         ("rcc sampled-loop linearisation", lin_ms, "ms"),
+        ("rcc sampled-loop linearisation with model error (Newton)", lin_err_ms, "ms"),
         ("rcc simulation speed (output-corrected observer)", rt, "x real time"),
     ]

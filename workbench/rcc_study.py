@@ -92,6 +92,8 @@ log = logging.getLogger(__name__)
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 SENSOR_FILE = MODELS / "sensors" / "thesis.toml"
+#: The first pass's 16-bit sensor (13x the attitude error of the thesis sensor): the lever-arm comparison.
+SENSOR_16BIT = MODELS / "sensors" / "quantised_16bit.toml"
 #: Thesis, Chapter 6 and 7 (Hacksel 1993): published figures compared against.
 THESIS = {
     "max_stiffness_N_m": 8000.0,
@@ -707,7 +709,7 @@ def _claims(r: dict[str, Any]) -> tuple[Claim, ...]:
         if np.isfinite(c["stable_N_m"][j]) and np.isfinite(c["stable_N_m"][0])
     )
     dmax = max(max(c["distance_cm"]) for per in r["charts"].values() for c in per.values())
-    near = [s for s, v in lims.items() if np.isfinite(v) and 5 <= v <= 20]
+    near = [s for s, v in [*lims.items(), *sat["z"]["limit_cm"].items()] if np.isfinite(v) and 5 <= v <= 20]
     claims.append(
         Claim(
             "RCC stable while the centre is within about 10 cm",
@@ -716,7 +718,10 @@ def _claims(r: dict[str, Any]) -> tuple[Claim, ...]:
             f"{dmax:g} cm: {100 * dep:.2g} % at a bisection resolution of "
             f"{100 * r['rules']['bisection_rel']:g} %, exact model and m x1.1/J x1.2); saturated coils "
             "under hand shaking at 8000 N/m, largest "
-            "distance not lost: " + ", ".join(f"{s} {_limit_text(v, sat)}" for s, v in lims.items()),
+            "distance not lost along x: "
+            + ", ".join(f"{s} {_limit_text(v, sat)}" for s, v in lims.items())
+            + "; along z: "
+            + ", ".join(f"{s} {_limit_text(v, sat['z'])}" for s, v in sat["z"]["limit_cm"].items()),
             "partly confirmed" if near else "refuted",
             "The exact law makes the linearised loop independent of the remote centre (a change of "
             "coordinates), and mass/inertia error about the centre of mass couples attitude into position "
@@ -870,6 +875,33 @@ def _blocks(r: dict[str, Any]) -> list[Block]:
             ),
         )
     )
+    z = sat["z"]
+    B.append(
+        Block(
+            "table",
+            "The same test with the remote centre along z (the thesis's rotators): peak remote-centre error "
+            "mm / fraction of updates at a current limit",
+            ("velocity source", *[f"{d:g} cm" for d in z["distance_cm"]]),
+            tuple(
+                (s, *[f"{x['peak_error_m'] * 1e3:.3g} / {x['saturated_fraction']:.2f}" for x in rows_])
+                for s, rows_ in z["runs"].items()
+            ),
+        )
+    )
+    lv = r["lever_arm_noise_mA"]
+    B.append(
+        Block(
+            "table",
+            f"Lever-arm noise: RMS current of the largest coil (mA) at {SATURATION_K:.0f} N/m against the "
+            "remote-centre distance (along x), two sensor models (coil limit 3000 mA)",
+            ("sensor", "velocity source", *[f"{d:g} cm" for d in lv["distance_cm"]]),
+            tuple(
+                (sn, src, *[f"{v:.3g}" for v in vals])
+                for sn, per in lv["sensors"].items()
+                for src, vals in per.items()
+            ),
+        )
+    )
     B.append(Block("text", "Findings: " + " ".join(f"({i + 1}) {f}" for i, f in enumerate(r["findings"]))))
     return B
 
@@ -980,19 +1012,53 @@ def run_study(out_dir: str | Path, quick: bool = False, full: bool = False) -> d
         if quick
         else ([0, 2.5, 5, 7.5, 10, 12.5, 15, 17.5, 20, 25, 30] if full else [0, 5, 7.5, 10, 12.5, 15, 20, 30])
     )
+
+    def limit(ds: list[float], rows: list[dict[str, Any]]) -> float:
+        # Largest distance below the first lost one (NaN when none is lost).
+        lost = [d for d, x in zip(ds, rows, strict=True) if x["lost"]]
+        kept = [d for d in ds if not lost or d < min(lost)]
+        return float(max(kept)) if lost and kept else (float("nan") if not lost else 0.0)
+
     sat: dict[str, Any] = {"distance_cm": sat_d, "runs": {}, "limit_cm": {}}
+    sat_z: list[float] = [0, 10, 15, 20] if not quick else [0, 20]
+    sat["z"] = {"distance_cm": sat_z, "runs": {}, "limit_cm": {}}
     for src in sources:
-        rows = []
-        for d in sat_d:
-            cfg = _config(
-                "sat", plant, [d, 0, 0], [SATURATION_K] * 3, [ATTITUDE_STIFFNESS] * 3, src, obs, limits
-            )
-            rows.append(saturated_shaking(cfg))
-        sat["runs"][src] = rows
-        lost = [d for d, x in zip(sat_d, rows, strict=True) if x["lost"]]
-        kept = [d for d in sat_d if not lost or d < min(lost)]
-        sat["limit_cm"][src] = float(max(kept)) if lost and kept else (float("nan") if not lost else 0.0)
+        for key, ds, axis in ((None, sat_d, 0), ("z", sat_z, 2)):
+            rows = []
+            for d in ds:
+                r_cm = np.zeros(3)
+                r_cm[axis] = d
+                cfg = _config(
+                    "sat", plant, r_cm, [SATURATION_K] * 3, [ATTITUDE_STIFFNESS] * 3, src, obs, limits
+                )
+                rows.append(saturated_shaking(cfg))
+            tgt = sat if key is None else sat[key]
+            tgt["runs"][src] = rows
+            tgt["limit_cm"][src] = limit(ds, rows)
     r["saturation"] = sat
+
+    # Lever-arm noise: the remote-centre estimate p + R r_R carries attitude noise x |r_R| into the
+    # position loop. RMS of the largest coil current at SATURATION_K against the distance, two sensors.
+    lever: dict[str, Any] = {"distance_cm": dists_cm, "sensors": {}}
+    for sname, sn in (("thesis", _sensor()), ("quantised_16bit", load_sensor_file(SENSOR_16BIT))):
+        per: dict[str, list[float]] = {}
+        for src in sources:
+            lb = builders[("exact model", src)]
+            if not charts["exact model"][src]["stable_N_m"][0] > SATURATION_K:
+                continue
+            c = replace(
+                lb.cfg,
+                position_noise_m=sn.position_noise_m,
+                attitude_noise_rad=sn.attitude_noise_rad,
+                position_quantum_m=sn.position_quantum_m,
+                attitude_quantum_rad=sn.attitude_quantum_rad,
+            )
+            per[src] = [
+                1e3 * float(noise_current_rms(lb, c, d * np.array([1.0, 0, 0]), SATURATION_K).max())
+                for d in dists
+            ]
+        lever["sensors"][sname] = per
+    r["lever_arm_noise_mA"] = lever
     _chart(out / "stability_chart.png", charts, sat)
     log.info("saturation test done (%.0f s)", time.perf_counter() - t_start)
 
@@ -1026,6 +1092,13 @@ def run_study(out_dir: str | Path, quick: bool = False, full: bool = False) -> d
         "shaking the loop is lost beyond "
         + ", ".join(f"{s} {_fmt(v, 'g')} cm" for s, v in sat["limit_cm"].items())
     )
+    lv = r["lever_arm_noise_mA"]["sensors"]
+    if "differentiated" in lv.get("quantised_16bit", {}):
+        v = lv["quantised_16bit"]["differentiated"]
+        findings.append(
+            f"lever-arm noise (16-bit sensor, differentiated, {SATURATION_K:.0f} N/m): RMS coil current "
+            f"{v[0]:.3g} mA at the origin, {v[-1]:.3g} mA at {dists_cm[-1]:g} cm, far below the 3 A limit"
+        )
     r["findings"] = findings
     r["thesis"] = THESIS
     r["rules"] = {
