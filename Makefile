@@ -19,7 +19,7 @@ endif
 SRC    := $(wildcard workbench/*.py workbench/*/*.py)
 FLOTOR := models/flotor.toml
 
-.PHONY: all venv deps test test-slow lint bench simulate estimators verify bench-lite report clean
+.PHONY: all venv deps test test-slow lint bench simulate identify estimators verify bench-lite report clean
 
 all: report
 
@@ -69,6 +69,13 @@ $(B)/bench/section.json: $(SRC) $(STAMP)
 
 bench-lite: $(B)/bench/section.json
 
+$(B)/identification/section.json: models/scenarios/identification_flotor.toml \
+		$(wildcard models/configurations/*.toml) models/reference/table_2_8.toml $(FLOTOR) \
+		models/actuation.toml $(SRC) $(STAMP)
+	OPENBLAS_NUM_THREADS=1 $(PY) -m workbench identify --study $(B)/identification $(QFLAG)
+
+identify: $(B)/identification/section.json
+
 $(B)/estimators/section.json: models/observers.toml $(wildcard models/scenarios/estimator_*.toml) \
 		models/sensors/thesis.toml models/simulation_flotor.toml $(SRC) $(STAMP)
 	$(PY) -m workbench.estimator_study $(B)/estimators $(QFLAG)
@@ -80,7 +87,7 @@ $(B)/proofs/section.json: $(wildcard proofs/*.py) models/observers.toml $(SRC) $
 
 verify: $(B)/proofs/section.json
 
-SECTIONS := $(B)/flotor/section.json $(B)/estimators/section.json $(B)/proofs/section.json \
+SECTIONS := $(B)/flotor/section.json $(B)/identification/section.json $(B)/estimators/section.json $(B)/proofs/section.json \
 	$(B)/bench/section.json
 
 $(B)/report/report.html: $(SECTIONS) $(SRC)

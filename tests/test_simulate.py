@@ -187,3 +187,16 @@ def test_controller_may_read_the_true_plant_state(flotor):
     sig = simulate(scn).signals
     np.testing.assert_array_equal(sig["ctrl.seen"][:, :3], sig["position"])
     np.testing.assert_array_equal(sig["ctrl.seen"][:, 3:], sig["velocity"])
+
+
+def test_with_inputs_reuses_the_loop_only_when_it_may(pid_scenario):
+    from workbench.simulate import Excitation
+
+    sim = Simulator(dataclasses.replace(pid_scenario, duration_s=0.2))
+    varied = dataclasses.replace(pid_scenario, duration_s=0.3, seed=8, excitation=Excitation(0.1, 1e-4, 20.0))
+    a = sim.with_inputs(varied).run()
+    b = simulate(varied)
+    for k in a.signals:
+        np.testing.assert_array_equal(a.signals[k], b.signals[k])
+    with pytest.raises(ValueError, match="computation_delay differs"):
+        sim.with_inputs(dataclasses.replace(pid_scenario, computation_delay=False))

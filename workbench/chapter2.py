@@ -248,8 +248,7 @@ def _simulate(scn: Any) -> Any:
         while len(_loops) >= _LOOP_CACHE_SIZE:
             _loops.pop(next(iter(_loops)))
     _loops[key] = sim  # most recently used last
-    sim.scenario = scn  # same loop; the run reads the inputs from the scenario
-    return sim.run(progress=False)
+    return sim.with_inputs(scn).run(progress=False)
 
 
 _pid_cache: dict[tuple[bytes, float], Any] = {}

@@ -377,6 +377,24 @@ class Simulator:
         self._step = compile_function(step) if compiled else step
         self._chunks: dict[int, tuple[Any, Any, list[np.ndarray], list[np.ndarray]]] = {}
 
+    def with_inputs(self, scn: Scenario) -> Simulator:
+        """A simulator for ``scn`` sharing this one's built loop, when only the loop's inputs differ.
+
+        The loop is fixed by the plant, controller, sensor, contact, rate, substeps, delay and gravity;
+        the duration, seed, initial state, open-loop environment and excitation are inputs of a run.
+        Raises ``ValueError`` naming the first field that would change the loop.
+        """
+        mine, theirs = _loop_signature(self.scenario), _loop_signature(scn)
+        for (name, a), (_, b) in zip(mine, theirs, strict=True):
+            if a != b:
+                raise ValueError(
+                    f"Simulator.with_inputs: {name} differs, which changes the loop; build a new one"
+                )
+        other = object.__new__(Simulator)
+        other.__dict__.update(self.__dict__)
+        other.scenario = scn
+        return other
+
     def _chunk(self, n: int) -> tuple[Any, Any, list[np.ndarray], list[np.ndarray]]:
         """The accumulated map over ``n`` updates with its argument and result buffers."""
         if n not in self._chunks:
@@ -466,6 +484,21 @@ class Simulator:
             "step_hash": self.step_hash,
         }
         return SimulationResult(scn.name, signals, meta)
+
+
+def _loop_signature(scn: Scenario) -> tuple[tuple[str, object], ...]:
+    """What fixes the closed-loop function (see :meth:`Simulator.with_inputs`)."""
+    return (
+        ("flotor", scn.flotor.theta.tobytes()),
+        ("controller", hashlib.sha256(scn.controller.step.serialize().encode()).hexdigest()),
+        ("controller state size", scn.controller.n_state),
+        ("rate_hz", scn.rate_hz),
+        ("substeps", scn.substeps),
+        ("computation_delay", scn.computation_delay),
+        ("gravity_m_s2", scn.gravity_m_s2),
+        ("sensor", scn.sensor),
+        ("contact", None if scn.contact is None else scn.contact.params.tobytes()),
+    )
 
 
 def simulate(scn: Scenario, progress: bool | None = None, compiled: bool | None = None) -> SimulationResult:
