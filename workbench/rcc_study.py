@@ -114,8 +114,6 @@ LOST_ERROR_M = 5e-3
 STUDY_SOURCES = VELOCITY_SOURCES
 MODEL_ERROR = {"mass": 1.1, "inertia_com": 1.2}
 OBSERVER_NAMES = ("observer", "output_corrected", "input_corrected")
-#: The rules of the module docstring, repeated in the report section.
-_RULES = (__doc__ or "").split("repeated in the report):")[-1]
 
 
 def _sensor() -> SensorModel:
@@ -626,6 +624,25 @@ def _fmt(x: float, f: str = ".4g") -> str:
     return format(x, f) if np.isfinite(x) else "none"
 
 
+def _rules_text() -> str:
+    """The rules of the module docstring in plain words with their values (for the report section)."""
+    return (
+        "sensor: models/sensors/thesis.toml (white noise calibrated to Table 2.8, A/D skew) in every "
+        "simulation and in the linear noise analysis. Stiffness sweep: isotropic position stiffness K with "
+        f"damping ratio {ZETA} on every mode, attitude {ATTITUDE_STIFFNESS} N m/rad, 500 Hz, one sample of "
+        "computation delay; the largest stable K by bisection on the spectral radius of the linearised "
+        "sampled loop, confirmed by flying every velocity source (true through the simulator's plant state) "
+        "at 0.8x and 1.25x of it. Actuator (noise) limit: hover current plus 3 sigma of the noise-driven "
+        "current within every coil's limit (3 A, chosen coil layout). Equal-noise stiffness: the largest K "
+        "whose noise-driven RMS current (largest coil) is within that of differentiated velocity at "
+        f"{NOISE_REFERENCE_K:.0f} N/m. Model error: controller and observers use mass x{MODEL_ERROR['mass']} "
+        f"and inertia about the centre of mass x{MODEL_ERROR['inertia_com']}. Saturated shaking: coil "
+        f"currents clipped at their limits, hand shaking of RMS {SHAKING[0]} N / {SHAKING[3]} N m "
+        f"(0.5-4 Hz), K = {SATURATION_K:.0f} N/m; a run is lost when the remote-centre error exceeds "
+        f"{LOST_ERROR_M * 1e3:g} mm."
+    )
+
+
 def _limit_text(v: float, sat: dict[str, Any]) -> str:
     if np.isfinite(v):
         return f"{v:g} cm"
@@ -758,7 +775,7 @@ def _blocks(r: dict[str, Any]) -> list[Block]:
             "kinematics and the quaternion error dynamics and composed with the plant: the closed loop is "
             f"exactly (6.95), largest residual {ex['no_env']:.3g} 1/s^2 over random states (terms up to "
             f"{ex['scale']:.3g}); an environment wrench enters as predicted to {ex['env_vs_predicted']:.3g}. "
-            "Rules: " + " ".join(_RULES.split()),
+            "Rules: " + _rules_text(),
         )
     )
     B.append(
