@@ -155,6 +155,14 @@ def claims_table(sections: Iterable[Section | None]) -> list[Claim]:
     return out + extra
 
 
+def _relative(name: str) -> str:
+    """An input path relative to the repository when it lies inside it (so clones report alike)."""
+    try:
+        return str(Path(name).resolve().relative_to(ROOT))
+    except ValueError:
+        return name
+
+
 def _img(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
 
@@ -266,7 +274,7 @@ def build_report(
             h.append(f"<p class='missing'>{html.escape(msg)}</p></section>")
             md.append(f"*{msg}*\n")
             continue
-        inputs = ", ".join(f"{k} ({v})" for k, v in s.inputs.items()) or "—"
+        inputs = ", ".join(f"{_relative(k)} ({v})" for k, v in s.inputs.items()) or "—"
         meta = f"Produced by: {s.command}. Inputs: {inputs}." + (" QUICK settings." if s.quick else "")
         h.append(f"<p class='meta'>{html.escape(meta)}</p>")
         md.append(f"*{meta}*\n")
