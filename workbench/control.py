@@ -1040,14 +1040,18 @@ class _LoopBuilder:
         xp = np.concatenate([cfg.position_ref, np.zeros(3), cfg.attitude_ref, np.zeros(3)])
         xc = self.ctrl_x0.copy()
         xc[0] = 1.0
-        if self.source in OBSERVER_SOURCES:
-            # Observer at rest at the reference, seen through the model (gravity force on its model mass).
-            pass
         z = np.concatenate([xp, xc, u0, u0]) if self.delay else np.concatenate([xp, xc, u0])
         return z, u0
 
     def linearise(self, params: np.ndarray, max_iter: int = 30) -> LinearLoop:
-        """Find the closed-loop equilibrium (Newton on ``z = Phi(z)``) and linearise there."""
+        """Find the closed-loop equilibrium (Newton on ``z = Phi(z)``) and linearise there.
+
+        Newton starts at hover with the true gravity-cancelling wrench (exact for the exact model); with a
+        model error the observers settle on the constant wrench the error leaves, and a few steps find it.
+        States whose update does not depend on ``(z, u)`` (the started flag, the observer's sign) are set
+        to their update rather than moved by Newton. Raises ``RuntimeError`` if no equilibrium is found in
+        ``max_iter`` steps (never linearises off equilibrium).
+        """
         z, u = self.hover(params)
         n0 = np.zeros(6)
         nz = self.nz
