@@ -11,7 +11,7 @@ import pytest
 from workbench.rounding_error import rounding_error_bound
 
 F32 = np.float32
-_UNARY = {
+_UNARY: dict[int, Any] = {
     ca.OP_NOT: lambda a: (a == 0).astype(F32),
     ca.OP_SQRT: np.sqrt,
     ca.OP_SIN: np.sin,
@@ -19,7 +19,7 @@ _UNARY = {
     ca.OP_NEG: np.negative,
     ca.OP_FABS: np.abs,
 }
-_BINARY = {
+_BINARY: dict[int, Any] = {
     ca.OP_ADD: np.add,
     ca.OP_SUB: np.subtract,
     ca.OP_MUL: np.multiply,

@@ -9,7 +9,10 @@ named :class:`casadi.Function`\\ s and generates C for them with :class:`casadi.
 * ``maglev_observer`` -- the force/torque estimators alone
   (:func:`workbench.observers.build_estimator_update`);
 * ``maglev_rls`` -- one recursive-least-squares update of the inertial parameters (:func:`rls_update`),
-  the same update as :class:`workbench.identification.RecursiveLeastSquares`.
+  the update of :class:`workbench.identification.RecursiveLeastSquares` in square-root form (it carries a
+  square root of the covariance, so single precision is safe).
+
+All three are generated after common-subexpression elimination (exact; ``[codegen] cse``).
 
 The generated functions take their work memory from the caller (CasADi's ``arg/res/iw/w`` convention, no
 ``with_mem`` static pool) and keep no state between calls; the handwritten C API in ``codegen_c/``
@@ -20,9 +23,16 @@ precisions: ``(void)`` casts for the parameters CasADi leaves unused, and its tw
 (``sqrtf`` in single precision), so single precision does no double arithmetic (the ARM build checks it
 with ``-Wdouble-promotion``).
 
-Output layout (``build/codegen/`` by default): the ``.c``/``.h`` files, a ``Makefile`` building a static
-library (and a shared one for SIL, sanitizer builds, an ARM cross build), and ``manifest.json`` (inputs,
-outputs, sizes, options, the SHA-256 of the models), so an unchanged model is not regenerated.
+Output layout (``build/codegen/`` by default): one ``.c``/``.h`` pair per generated function
+(``maglev_step.c`` ..., each with its own symbol prefix, so they compile in parallel; ``maglev_model.h``
+includes them all), a ``Makefile`` building a static library (and a shared one for SIL, sanitizer builds,
+an ARM cross build, a tuned build with ``ARCH=``), and ``manifest.json`` (inputs, outputs, sizes, options,
+the SHA-256 of the models), so an unchanged model is not regenerated.
+
+Speed (issue #6: a full step within 2 us): the step is generated from SX after common-subexpression
+elimination (for the RCC loop with observers it removes a quarter of the operations, mostly the CF4
+stages of the torque observer that share an interpolated attitude), and built with ``-O2``; ``make
+ARCH=-march=x86-64-v3`` (:data:`TUNED_ARCH`) saves another ~20 % of the instructions with the same results.
 """
 
 from __future__ import annotations
@@ -55,7 +65,9 @@ __all__ = [
     "FAULT_BITS",
     "FUNCTION_NAMES",
     "PRECISIONS",
+    "RLS_SINGLE_PRIOR",
     "STEP_OUTPUTS",
+    "TUNED_ARCH",
     "CFunction",
     "CLibrary",
     "CodegenConfig",
@@ -63,20 +75,30 @@ __all__ = [
     "ControllerInstance",
     "GeneratedModels",
     "GuardLimits",
+    "SingleCheck",
     "api_records",
     "arm_size",
     "build_library",
     "build_models",
     "controller_states",
+    "double_error",
     "generate",
     "guarded_controller_model",
     "guarded_step",
     "load_codegen_config",
     "random_step_inputs",
     "reference_outputs",
+    "reference_trajectory",
+    "rls_data",
+    "rls_initial_sqrt",
     "rls_update",
     "run_closed_loop_c",
     "run_driver",
+    "sil_observer_inputs",
+    "sil_rls_inputs",
+    "sil_step_inputs",
+    "single_check",
+    "to_single",
 ]
 
 log = logging.getLogger(__name__)
@@ -106,8 +128,13 @@ TEMPLATE_FILES = (
     "sil_driver.c",
     "Makefile",
 )
+#: Target flags of the tuned x86-64 build (``make ARCH=...``): the x86-64-v3 level (AVX2; any x86-64 CPU
+#: since 2013-2015). VEX three-operand arithmetic saves the register copies of SSE2 code; with
+#: ``-ffp-contract=off`` the results are the same numbers as the baseline build. (Not ``-march=native``:
+#: valgrind cannot run the AVX-512 code it may emit, so the instruction count would be lost.)
+TUNED_ARCH = "-march=x86-64-v3"
 #: Version of this generator's output format (part of the model hash).
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 
 
 class CodegenError(RuntimeError):
@@ -179,6 +206,8 @@ class CodegenConfig:
         Default precision of the generated code, ``"double"`` or ``"single"``.
     avoid_stack : bool
         Keep CasADi's intermediates in the caller's work array ``w`` instead of stack locals.
+    cse : bool
+        Merge repeated subexpressions before generating (exact: see :func:`build_models`).
     guard : GuardLimits
     """
 
@@ -191,6 +220,7 @@ class CodegenConfig:
     rls_rows: int = 6
     precision: str = "double"
     avoid_stack: bool = False
+    cse: bool = True
     guard: GuardLimits = field(default_factory=GuardLimits)
 
 
@@ -206,8 +236,8 @@ def load_codegen_config(path: str | Path) -> CodegenConfig:
     """Read a code-generation configuration (``models/codegen.toml``); paths are relative to the file.
 
     Tables: ``[controller] scenario``, ``[actuation] file``, ``[observer] config, model``, ``[rls]
-    forgetting, rows``, ``[codegen] precision, avoid_stack``, ``[guard]`` (the :class:`GuardLimits` fields
-    with units in their names).
+    forgetting, rows``, ``[codegen] precision, avoid_stack, cse``, ``[guard]`` (the :class:`GuardLimits`
+    fields with units in their names).
     """
     path = Path(path)
     doc = read_toml(path)
@@ -224,7 +254,7 @@ def load_codegen_config(path: str | Path) -> CodegenConfig:
     rls = doc.get("rls", {})
     require_keys(rls, path=path, name="rls", required=(), optional=("forgetting", "rows"))
     cg = doc.get("codegen", {})
-    require_keys(cg, path=path, name="codegen", required=(), optional=("precision", "avoid_stack"))
+    require_keys(cg, path=path, name="codegen", required=(), optional=("precision", "avoid_stack", "cse"))
     gd = doc.get("guard", {})
     keys = {
         "position_m": "position_limit_m",
@@ -260,6 +290,7 @@ def load_codegen_config(path: str | Path) -> CodegenConfig:
         rls_rows=rows,
         precision=get_str(cg, "precision", path=path, name="codegen", default="double", choices=PRECISIONS),
         avoid_stack=get_bool(cg, "avoid_stack", path=path, name="codegen", default=False),
+        cse=get_bool(cg, "cse", path=path, name="codegen", default=True),
         guard=guard,
     )
 
@@ -397,19 +428,35 @@ def guarded_controller_model(controller: ControllerModel, step: ca.Function) -> 
 
 
 def rls_update(forgetting: float, rows: int = 6, name: str = "maglev_rls") -> ca.Function:
-    """One recursive-least-squares update: :meth:`workbench.identification.RecursiveLeastSquares.update`.
+    """One recursive-least-squares update in square-root (array) form.
 
-    ``(theta[10], covariance[10x10], A[rows x 10], y[rows]) -> (theta_next, covariance_next)``. ``theta``
-    is SI (kg, kg m, kg m^2 as in :attr:`workbench.rigid_body.FlotorParams.theta`); ``covariance`` is
-    the matrix ``P`` of the *scaled* parameters (kg, kg L, kg L^2 with
-    :data:`workbench.identification.TORQUE_LENGTH_M`), as the class stores it. ``A`` and ``y`` are one
-    block of weighted regressor rows and wrench, SI. With ``lam`` the forgetting factor::
+    ``(theta[10], covariance_sqrt[10x10], A[rows x 10], y[rows]) -> (theta_next, covariance_sqrt_next)``.
+    ``theta`` is SI (kg, kg m, kg m^2 as in :attr:`workbench.rigid_body.FlotorParams.theta`);
+    ``covariance_sqrt`` is a square root ``F`` (any square matrix with ``F F^T = P``) of the covariance
+    ``P`` of the *scaled* parameters (kg, kg L, kg L^2 with :data:`workbench.identification.TORQUE_LENGTH_M`)
+    that :class:`workbench.identification.RecursiveLeastSquares` stores; start from
+    :func:`rls_initial_sqrt`. ``A`` and ``y`` are one block of weighted regressor rows and wrench, SI.
 
-        S = lam I + A P A^T,   K = P A^T S^-1,   theta += K (y - A theta)
-        P = ((I - K A) P (I - K A)^T + lam K K^T) / lam,   symmetrised
+    In exact arithmetic this is the class's update (``S = lam I + A P A^T``, ``K = P A^T S^-1``, ``theta +=
+    K (y - A theta)``, ``P = (P - K A P) / lam``). It is computed without forming ``P`` or ``S``
+    (the array algorithm of Sayed and Kailath, 1994): Givens rotations from the right reduce the pre-array
+    to a lower block-triangular post-array::
 
-    ``S`` is symmetric positive definite; it is solved by an unpivoted Cholesky factorisation (the
-    class uses LU; both are backward stable for SPD matrices).
+        [ sqrt(lam) I   A F ]  Theta  =  [ X  0 ]      X X^T = S,   G = P A^T X^-T,
+        [     0          F  ]            [ G  Y ]      Y Y^T = P - P A^T S^-1 A P,
+
+    so ``K = G X^-1`` (one forward substitution with the triangular ``X``) and ``F_next = Y / sqrt(lam)``.
+    Rotations are orthogonal, so rounding errors are not amplified by the conditioning of ``S`` (the
+    covariance form is: with the 1e6 prior, ``S = lam I + A P A^T`` cancels catastrophically in single
+    precision). No comparison or sign choice occurs: the pivot ``X_ii >= sqrt(lam)`` is positive, so every
+    rotation is well defined and the same operations run for every input. In single precision start from
+    the prior :data:`RLS_SINGLE_PRIOR` (the diffuse 1e6 prior of the class is too wide for the first
+    update, see there); the double-precision update reproduces the class with any prior.
+
+    The result is an MX function calling small SX functions (pre-array, one rotation per pivot row,
+    post-array): the generated C loops over calls instead of unrolling 60 rotations, which keeps it small
+    and quick to compile. Its expansion (``f.expand()``, used by the rounding-error bound) performs the
+    same operations in the same order.
     """
     from workbench.identification import _PARAM_SCALE  # the class's scaling, not a copy of it
 
@@ -417,58 +464,101 @@ def rls_update(forgetting: float, rows: int = 6, name: str = "maglev_rls") -> ca
         raise ValueError(f"rls_update: forgetting factor must lie in (0, 1], got {forgetting!r}")
     if rows < 1:
         raise ValueError(f"rls_update: rows must be >= 1, got {rows!r}")
+    n = 10
+    N = rows + n
+    root = float(np.sqrt(forgetting))
     scale = ca.DM(_PARAM_SCALE)
-    theta = ca.SX.sym("theta", 10)
-    P = ca.SX.sym("covariance", 10, 10)
-    A = ca.SX.sym("A", rows, 10)
-    y = ca.SX.sym("y", rows)
-    lam = float(forgetting)
-    As = A @ ca.diag(scale)
-    th = theta / scale
-    PAt = P @ As.T
-    S = lam * ca.SX.eye(rows) + As @ PAt
-    K = _cholesky_solve(S, PAt.T).T
-    th_next = th + K @ (y - As @ th)
-    IKA = ca.SX.eye(10) - K @ As
-    Pn = (IKA @ P @ IKA.T + lam * (K @ K.T)) / lam
-    Pn = 0.5 * (Pn + Pn.T)
+    # Pre-array columns rows..rows+n-1 ([A F; F]) and the residual, in scaled parameters.
+    th_s, F_s, A_s, y_s = (
+        ca.SX.sym("theta", n),
+        ca.SX.sym("F", n, n),
+        ca.SX.sym("A", rows, n),
+        ca.SX.sym("y", rows),
+    )
+    As = A_s @ ca.diag(scale)
+    pre = ca.Function(
+        f"{name}_pre",
+        [th_s, F_s, A_s, y_s],
+        [ca.vertcat(As @ F_s, F_s), y_s - As @ (th_s / scale)],
+        ["theta", "F", "A", "y"],
+        ["columns", "residual"],
+    )
+    # Rotation of columns (ci, cj) zeroing cj[i] against the pivot ci[i] > 0. Entries above i are zero in
+    # both columns (they stay zero: c 0 + s 0 = 0).
+    rot = []
+    for i in range(rows):
+        ci, cj = ca.SX.sym("ci", N), ca.SX.sym("cj", N)
+        rho = ca.sqrt(ci[i] * ci[i] + cj[i] * cj[i])
+        c, s = ci[i] / rho, cj[i] / rho
+        ni = ca.vertcat(ci[:i], rho, c * ci[i + 1 :] + s * cj[i + 1 :])
+        nj = ca.vertcat(cj[:i], 0, c * cj[i + 1 :] - s * ci[i + 1 :])
+        rot.append(ca.Function(f"{name}_rot{i}", [ci, cj], [ni, nj], ["ci", "cj"], ["ci_next", "cj_next"]))
+    # Post-array: K = G X^-1 by forward substitution, theta update, F_next.
+    C = ca.SX.sym("post", N, N)
+    e = ca.SX.sym("residual", rows)
+    th2 = ca.SX.sym("theta", n)
+    z: list[Any] = []
+    for i in range(rows):  # X z = e, X = C[0:rows, 0:rows] lower triangular
+        z.append((e[i] - sum((C[i, k] * z[k] for k in range(i)), ca.SX(0))) / C[i, i])
+    th_next = (th2 / scale + C[rows:, 0:rows] @ ca.vertcat(*z)) * scale
+    post = ca.Function(
+        f"{name}_post",
+        [C, e, th2],
+        [th_next, C[rows:, rows:] / root],
+        ["post", "residual", "theta"],
+        ["theta_next", "F_next"],
+    )
+
+    theta = ca.MX.sym("theta", n)
+    F = ca.MX.sym("covariance_sqrt", n, n)
+    A = ca.MX.sym("A", rows, n)
+    y = ca.MX.sym("y", rows)
+    right, res = pre(theta, F, A, y)
+    cols = [ca.MX(ca.DM([root if k == j else 0.0 for k in range(N)])) for j in range(rows)]
+    cols += [right[:, j] for j in range(n)]
+    for i in range(rows):
+        for j in range(rows, N):
+            cols[i], cols[j] = rot[i](cols[i], cols[j])
+    th_next_mx, F_next = post(ca.horzcat(*cols), res, theta)
     return ca.Function(
         name,
-        [theta, P, A, y],
-        [th_next * scale, Pn],
-        ["theta", "covariance", "A", "y"],
-        ["theta_next", "covariance_next"],
+        [theta, F, A, y],
+        [th_next_mx, F_next],
+        ["theta", "covariance_sqrt", "A", "y"],
+        ["theta_next", "covariance_sqrt_next"],
     )
 
 
-def _cholesky_solve(S: Any, B: Any) -> Any:
-    """``S^-1 B`` for a symmetric positive definite ``S`` (SX), by ``S = L L^T`` and two triangular solves."""
-    n = S.shape[0]
-    L: list[list[Any]] = [[ca.SX(0)] * n for _ in range(n)]
-    for j in range(n):
-        d = S[j, j] - sum((L[j][k] * L[j][k] for k in range(j)), ca.SX(0))
-        L[j][j] = ca.sqrt(d)
-        for i in range(j + 1, n):
-            L[i][j] = (S[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), ca.SX(0))) / L[j][j]
-    cols = []
-    for c in range(B.shape[1]):
-        z: list[Any] = []
-        for i in range(n):
-            z.append((B[i, c] - sum((L[i][k] * z[k] for k in range(i)), ca.SX(0))) / L[i][i])
-        x: list[Any] = [ca.SX(0)] * n
-        for i in reversed(range(n)):
-            x[i] = (z[i] - sum((L[k][i] * x[k] for k in range(i + 1, n)), ca.SX(0))) / L[i][i]
-        cols.append(ca.vertcat(*x))
-    return ca.horzcat(*cols)
+#: Prior covariance ``p0`` (``P = p0 I``, scaled parameters) for the RLS in single precision. The class's
+#: diffuse 1e6 prior leaves the *first* update without a finite single-precision error bound on about 1.6 %
+#: of random regressor blocks (``X`` spans 1e5 in magnitude and its smallest pivot drowns in the rounding
+#: of the largest entries); with ``p0 <= 1e3`` none of 20,000 lacks one, and with 1e2 the bound is below
+#: 1 % of the parameters. 1e2 (prior standard deviation 10 in kg, kg L, kg L^2, far above any parameter of
+#: the flotor, whose scaled values are below 1) is still uninformative after a few samples.
+RLS_SINGLE_PRIOR = 1e2
 
 
-def _renamed(f: ca.Function, name: str) -> ca.Function:
-    """``f`` as an SX function called ``name`` (the C symbol), same inputs and outputs."""
+def rls_initial_sqrt(initial_covariance: float = 1e6) -> np.ndarray:
+    """The square root ``sqrt(p0) I`` of the prior ``P = p0 I`` of :class:`RecursiveLeastSquares` (10x10)."""
+    if not (np.isfinite(initial_covariance) and initial_covariance > 0):
+        raise ValueError(f"rls_initial_sqrt: initial_covariance must be > 0, got {initial_covariance!r}")
+    return np.eye(10) * float(np.sqrt(initial_covariance))
+
+
+def _renamed(f: ca.Function, name: str, cse: bool = False) -> ca.Function:
+    """``f`` as an SX function called ``name`` (the C symbol), same inputs and outputs.
+
+    ``cse``: merge repeated subexpressions (CasADi's common-subexpression elimination, CasADi >= 3.6).
+    Only operations with the same operands are merged, so every output is the same floating-point
+    number as before, computed once; e.g. the observer's CF4 stages at the same time share the rotation
+    and inertia of the interpolated attitude.
+    """
     g = _as_sx(f)
     ins = g.sx_in()
     outs: Any = g(*ins)
     outs = list(outs) if isinstance(outs, list | tuple) else [outs]
-    return ca.Function(name, ins, outs, g.name_in(), g.name_out())
+    opts = {"cse": True} if cse else {}
+    return ca.Function(name, ins, outs, g.name_in(), g.name_out(), opts)
 
 
 @dataclass(frozen=True)
@@ -481,6 +571,7 @@ class GeneratedModels:
     controller: ControllerModel
     actuation: ActuationModel
     rate_hz: float
+    estimator: Any = None
 
     @property
     def functions(self) -> tuple[ca.Function, ...]:
@@ -502,7 +593,12 @@ class GeneratedModels:
 
 
 def build_models(cfg: CodegenConfig) -> GeneratedModels:
-    """Build the generated functions from a configuration."""
+    """Build the generated functions from a configuration.
+
+    The step is whatever the scenario's controller composes (e.g. the RCC law with its in-step observers),
+    behind :func:`guarded_step`. With ``cfg.cse`` each function is passed through CasADi's
+    common-subexpression elimination (:func:`_renamed`), which leaves every output bit-identical.
+    """
     from workbench.observers import EstimatorModel, build_estimator_update, load_observer_config
     from workbench.rigid_body import load_flotor
     from workbench.scenario import load_scenario
@@ -510,11 +606,11 @@ def build_models(cfg: CodegenConfig) -> GeneratedModels:
     scn = load_scenario(cfg.scenario)
     act = load_actuation(cfg.actuation)
     ctrl = scn.controller
-    step = guarded_step(ctrl, act, cfg.guard)
+    step = _renamed(guarded_step(ctrl, act, cfg.guard), "maglev_step", cse=cfg.cse)
     est = EstimatorModel(load_flotor(cfg.observer_flotor), load_observer_config(cfg.observer_config))
-    observer = _renamed(build_estimator_update(est), "maglev_observer")
-    rls = rls_update(cfg.forgetting, cfg.rls_rows)
-    return GeneratedModels(step, observer, rls, ctrl, act, scn.rate_hz)
+    observer = _renamed(build_estimator_update(est), "maglev_observer", cse=cfg.cse)
+    rls = rls_update(cfg.forgetting, cfg.rls_rows)  # MX calling SX rotations (see rls_update)
+    return GeneratedModels(step, observer, rls, ctrl, act, scn.rate_hz, est)
 
 
 # ------------------------------------------------------------------------------------------ generation
@@ -570,14 +666,17 @@ def _real_header(precision: str) -> str:
 
 
 def _postprocess(src: str) -> str:
-    """Make CasADi's C pass the project's warning flags in both precisions (see the module docstring)."""
+    """Make CasADi's C (one generated function) pass the project's warning flags in both precisions.
+
+    See the module docstring.
+    """
     src, n_f = _UNUSED.subn(r"\1\n  (void)arg; (void)res; (void)iw; (void)w; (void)mem;", src)
     src, n_r = _RELEASE.subn(r"\1\n  (void)mem;", src)
-    if n_f < len(FUNCTION_NAMES) or n_r != len(FUNCTION_NAMES):
+    if n_f < 1 or n_r != 1:
         raise CodegenError(
-            f"post-processing CasADi {_CASADI_VERSION} output: expected >= {len(FUNCTION_NAMES)} function "
-            f"bodies and {len(FUNCTION_NAMES)} release functions, found {n_f} and {n_r} (the generated "
-            "code's layout changed; update workbench.codegen._postprocess)"
+            f"post-processing CasADi {_CASADI_VERSION} output: expected >= 1 function body and 1 release "
+            f"function, found {n_f} and {n_r} (the generated code's layout changed; update "
+            "workbench.codegen._postprocess)"
         )
     src = src.replace("(2.*", "((casadi_real)2*").replace("(1./", "((casadi_real)1/")
     src = _MATH.sub(lambda m: f"MLV_M({m.group(1)})(", src)
@@ -639,7 +738,7 @@ def _io(f: ca.Function) -> dict[str, Any]:
         "sz_res": int(f.sz_res()),
         "sz_iw": int(f.sz_iw()),
         "sz_w": int(f.sz_w()),
-        "n_instructions": int(f.n_instructions()),
+        "n_instructions": int(_as_sx(f).n_instructions()),  # SX operations (an MX function expanded)
     }
 
 
@@ -668,36 +767,49 @@ def generate(
         "with_mem": False,
         "include_math": False,
         "avoid_stack": bool(avoid_stack),
-        "prefix": "maglev_",
         "verbose": False,
     }
     guard = {k: getattr(limits, k) for k in GuardLimits.__dataclass_fields__}
     digest = models.model_hash(precision, {**options, "guard": guard})
     manifest_path = out / "manifest.json"
-    files = ["maglev_model.c", "maglev_model.h", "maglev_real.h", "maglev_config.h", *TEMPLATE_FILES]
+    names = [f.name() for f in models.functions]
+    files = [
+        *[f"{n}.{ext}" for n in names for ext in ("c", "h")],
+        "maglev_model.h",
+        "maglev_real.h",
+        "maglev_config.h",
+        *TEMPLATE_FILES,
+    ]
     if not force and manifest_path.is_file():
         old = json.loads(manifest_path.read_text())
         if old.get("model_hash") == digest and all((out / f).is_file() for f in old.get("files", [])):
             log.info("codegen: %s is up to date (model hash %s)", out, digest[:12])
             return {**old, "regenerated": False}
     out.mkdir(parents=True, exist_ok=True)
+    texts: dict[str, str] = {}
     with tempfile.TemporaryDirectory(dir=out) as tmp:
-        gen = ca.CodeGenerator("maglev_model.c", options)
-        gen.add_include("maglev_real.h", True)
-        gen.add_include("math.h")
+        # One source file per function (own symbol prefix): they compile in parallel (make -j).
         for f in models.functions:
+            gen = ca.CodeGenerator(f"{f.name()}.c", {**options, "prefix": f"{f.name()}_"})
+            gen.add_include("maglev_real.h", True)
+            gen.add_include("math.h")
             gen.add(f)
-        gen.generate(tmp + os.sep)
-        src = _postprocess((Path(tmp) / "maglev_model.c").read_text())
-        texts = {
-            "maglev_model.c": src,
-            "maglev_model.h": '#include "maglev_real.h"\n' + (Path(tmp) / "maglev_model.h").read_text(),
-            "maglev_real.h": _real_header(precision),
-            "maglev_config.h": _config_header(models, limits),
-        }
+            gen.generate(tmp + os.sep)
+            texts[f"{f.name()}.c"] = _postprocess((Path(tmp) / f"{f.name()}.c").read_text())
+            texts[f"{f.name()}.h"] = '#include "maglev_real.h"\n' + (Path(tmp) / f"{f.name()}.h").read_text()
+        texts["maglev_model.h"] = (
+            "/* maglev_model.h -- generated by workbench.codegen: the generated functions. */\n"
+            "#ifndef MAGLEV_MODEL_H\n#define MAGLEV_MODEL_H\n"
+            + "".join(f'#include "{n}.h"\n' for n in names)
+            + "#endif /* MAGLEV_MODEL_H */\n"
+        )
+        texts["maglev_real.h"] = _real_header(precision)
+        texts["maglev_config.h"] = _config_header(models, limits)
         for name in TEMPLATE_FILES:
             text = _template(name)
-            texts[name] = text.replace("@PRECISION@", precision) if name == "Makefile" else text
+            if name == "Makefile":
+                text = text.replace("@PRECISION@", precision).replace("@GENERATED@", " ".join(names))
+            texts[name] = text
         for name, text in texts.items():
             (Path(tmp) / (name + ".new")).write_text(text)
             os.replace(Path(tmp) / (name + ".new"), out / name)
@@ -716,7 +828,7 @@ def generate(
         "signals": [[n, k] for n, k in models.controller.signal_names],
         "fault_bits": {**FAULT_BITS, "internal": 16},
         "current_limits_A": models.actuation.current_limits.tolist(),
-        "functions": {f.name(): _io(f) for f in models.functions},
+        "functions": {f.name(): {**_io(f), "c_bytes": len(texts[f"{f.name()}.c"])} for f in models.functions},
         "files": files,
     }
     tmpm = manifest_path.with_suffix(".json.tmp")
@@ -747,12 +859,14 @@ def build_library(
     cc: str | None = None,
     sanitize: str | None = None,
     build_dir: str | None = None,
+    arch: str = "",
 ) -> Path:
     """Build ``target`` (``lib``, ``shared``, ``example``, ``bench``, ``driver``) with the generated Makefile.
 
     Returns the path of the built file. ``cc`` defaults to ``$CC`` or gcc; ``sanitize`` is a
-    ``-fsanitize=`` list (e.g. ``"address,undefined"``); ``build_dir`` (relative to ``out_dir``) defaults
-    to ``build-<precision>[-<cc>][-san]``.
+    ``-fsanitize=`` list (e.g. ``"address,undefined"``); ``arch`` extra target flags (the Makefile's
+    ``ARCH``, e.g. :data:`TUNED_ARCH`); ``build_dir`` (relative to ``out_dir``) defaults to
+    ``build-<precision>-<cc>[-<arch>][-san]``.
     """
     out = Path(out_dir)
     if shutil.which("make") is None:
@@ -761,7 +875,10 @@ def build_library(
     if shutil.which(cc) is None:
         raise CodegenError(f"build_library: C compiler {cc!r} is not on PATH")
     if build_dir is None:
-        build_dir = f"build-{precision}-{Path(cc).name}" + ("-san" if sanitize else "")
+        tag = re.sub(r"[^A-Za-z0-9]+", "_", arch).strip("_")
+        build_dir = (
+            f"build-{precision}-{Path(cc).name}" + (f"-{tag}" if tag else "") + ("-san" if sanitize else "")
+        )
     products = {
         "lib": "libmaglev.a",
         "shared": "libmaglev.so",
@@ -771,20 +888,37 @@ def build_library(
     }
     if target not in products:
         raise ValueError(f"build_library: target must be one of {tuple(products)}, got {target!r}")
-    cmd = ["make", "-s", target, f"PRECISION={precision}", f"CC={cc}", f"BUILD={build_dir}"]
+    cmd = ["make", "-s", _jobs(), target, f"PRECISION={precision}", f"CC={cc}", f"BUILD={build_dir}"]
     if sanitize:
         cmd.append(f"SANITIZE={sanitize}")
+    if arch:
+        cmd.append(f"ARCH={arch}")
     _run(cmd, cwd=out, what=f"building {target} ({precision}, {cc})")
     return out / build_dir / products[target]
 
 
-def arm_size(out_dir: str | Path) -> dict[str, int]:
-    """Cross-compile the library for a Cortex-M4F (single precision) and return text/data/bss bytes."""
+def _jobs() -> str:
+    """``-jN`` for make: the generated functions are separate files (at most four objects)."""
+    return f"-j{max(1, min(4, os.cpu_count() or 1))}"
+
+
+def arm_size(out_dir: str | Path) -> dict[str, Any]:
+    """Cross-compile the library for a Cortex-M4F (single precision) and return its sizes in bytes.
+
+    ``text``, ``data``, ``bss`` (totals), ``max_stack_frame`` (largest frame of any function, from
+    ``-fstack-usage``) and ``objects`` (``{object file: text bytes}``).
+    """
     out = Path(out_dir)
-    res = _run(["make", "-s", "arm"], cwd=out, what="cross-compiling for Cortex-M4F")
-    total = [ln.split() for ln in res.stdout.splitlines() if ln.strip().endswith("(TOTALS)")]
+    res = _run(["make", "-s", _jobs(), "arm"], cwd=out, what="cross-compiling for Cortex-M4F")
+    lines = [ln.split() for ln in res.stdout.splitlines()]
+    total = [ln for ln in lines if ln and ln[-1] == "(TOTALS)"]
     if not total:
         raise CodegenError(f"arm-none-eabi-size printed no totals:\n{res.stdout}")
+    objects = {
+        ln[5].split("(ex ")[0].strip(): int(ln[0])
+        for ln in lines
+        if len(ln) >= 6 and ln[0].isdigit() and ln[-1] != "(TOTALS)"
+    }
     text, data, bss = (int(v) for v in total[0][:3])
     stack = 0
     for su in (out / "build-arm").glob("*.su"):
@@ -792,7 +926,7 @@ def arm_size(out_dir: str | Path) -> dict[str, int]:
             parts = ln.split("\t")
             if len(parts) >= 2 and parts[1].isdigit():
                 stack = max(stack, int(parts[1]))
-    return {"text": text, "data": data, "bss": bss, "max_stack_frame": stack}
+    return {"text": text, "data": data, "bss": bss, "max_stack_frame": stack, "objects": objects}
 
 
 # ---------------------------------------------------------------------------------------- ctypes (SIL)
@@ -936,7 +1070,7 @@ class CLibrary:
         self.api = ctypes.CDLL(str(self.path))
         self.real: type[ctypes._SimpleCData] = ctypes.c_double if precision == "double" else ctypes.c_float
         self.dtype = np.float64 if precision == "double" else np.float32
-        rs = self.api.maglev__casadi_real_size
+        rs = self.api.maglev_step__casadi_real_size
         rs.restype = ctypes.c_int
         if int(rs()) != ctypes.sizeof(self.real):
             raise CodegenError(
@@ -1073,6 +1207,155 @@ def reference_outputs(f: ca.Function, inputs: list[np.ndarray]) -> list[np.ndarr
         r, c = f.size1_out(j), f.size2_out(j)
         outs.append(np.transpose(np.array(m, dtype=float).reshape(r, n, c), (1, 2, 0)).reshape(n, r * c))
     return outs
+
+
+# ------------------------------------------------------------------------------------------ SIL checks
+
+
+def reference_trajectory(models: GeneratedModels, scenario: Any) -> dict[str, np.ndarray]:
+    """The scenario flown by the guarded symbolic step (CasADi's virtual machine): the SIL reference."""
+    from dataclasses import replace
+
+    from workbench.simulate import Simulator
+
+    gm = guarded_controller_model(models.controller, models.step)
+    return Simulator(replace(scenario, controller=gm), compiled=False).run().signals
+
+
+def sil_step_inputs(
+    models: GeneratedModels, trajectory: dict[str, np.ndarray], n: int, rng: np.random.Generator
+) -> list[np.ndarray]:
+    """``n`` step inputs: half near the trajectory (small perturbations of its measurements, wrenches and
+    states), half over the operating range (where currents saturate), see :func:`random_step_inputs`."""
+    X = controller_states(models.controller, trajectory)
+    wp = np.vstack([np.zeros((1, 6)), trajectory["wrench_applied"][:-1]])
+    near = random_step_inputs(
+        X,
+        n // 2,
+        rng,
+        around=(trajectory["position_measured"], trajectory["attitude_measured"], wp),
+        position_m=1e-5,
+        angle_rad=1e-4,
+        force_N=0.1,
+        torque_Nm=1e-3,
+    )
+    broad = random_step_inputs(X, n - n // 2, rng)
+    return [np.vstack([a, b]) for a, b in zip(near, broad, strict=True)]
+
+
+def sil_observer_inputs(
+    models: GeneratedModels, trajectory: dict[str, np.ndarray], n: int, rng: np.random.Generator
+) -> list[np.ndarray]:
+    """``n`` inputs of ``maglev_observer``: estimator states along the trajectory, perturbed measurements."""
+    from workbench.observers import run_estimator
+
+    if models.estimator is None:
+        raise ValueError("sil_observer_inputs: the models carry no estimator (build them with build_models)")
+    X = run_estimator(trajectory, models.estimator)["state"]
+    rows = rng.integers(0, X.shape[0], n)
+    P = trajectory["position_measured"][rows] + rng.uniform(-1e-5, 1e-5, (n, 3))
+    Q = trajectory["attitude_measured"][rows] * rng.uniform(0.999, 1.001, (n, 1))
+    W = trajectory["wrench_applied"][rows] + rng.uniform(-0.5, 0.5, (n, 6))
+    return [X[rows], P, Q, W]
+
+
+def rls_data(
+    n: int, theta: np.ndarray, rng: np.random.Generator, noise: float = 1e-3
+) -> tuple[np.ndarray, np.ndarray]:
+    """Random regressor blocks ``A`` (n x 6 x 10) and wrenches ``y = A theta + noise`` (n x 6), SI.
+
+    Gravity-dominated accelerations (3 m/s^2 rms about 1 g), angular velocities 2 rad/s rms and
+    accelerations 50 rad/s^2 rms: the excitation of an identification run.
+    """
+    from workbench.rigid_body import regressor
+
+    ag = rng.standard_normal((n, 3)) * 3 + np.array([0, 0, 9.81])
+    om = rng.standard_normal((n, 3)) * 2
+    od = rng.standard_normal((n, 3)) * 50
+    A = np.array(regressor.map(n)(ag.T, om.T, od.T)).reshape(6, n, 10).transpose(1, 0, 2)
+    return A, A @ theta + noise * rng.standard_normal((n, 6))
+
+
+def sil_rls_inputs(
+    models: GeneratedModels,
+    theta: np.ndarray,
+    n: int,
+    rng: np.random.Generator,
+    initial_covariance: float = RLS_SINGLE_PRIOR,
+) -> list[np.ndarray]:
+    """``n`` inputs of ``maglev_rls``: estimates and covariance roots along a 200-update run from the prior
+    ``initial_covariance`` (default :data:`RLS_SINGLE_PRIOR`), each with a fresh regressor block."""
+    warm = 200
+    A, y = rls_data(warm + n, theta, rng)
+    th, F = np.zeros(10), rls_initial_sqrt(initial_covariance)
+    ths, Fs = [], []
+    for k in range(warm):
+        ths.append(th)
+        Fs.append(F.ravel(order="F"))
+        a, b = models.rls(th, F, A[k], y[k])
+        th, F = np.array(a).ravel(), np.array(b)
+    idx = rng.integers(0, warm, n)
+    return [np.array(ths)[idx], np.array(Fs)[idx], A[warm:].transpose(0, 2, 1).reshape(n, 60), y[warm:]]
+
+
+def to_single(inputs: list[np.ndarray]) -> list[np.ndarray]:
+    """Inputs rounded to single precision (so the float C and the double reference see the same numbers)."""
+    return [a.astype(np.float32).astype(float) for a in inputs]
+
+
+def double_error(out: list[np.ndarray], ref: list[np.ndarray]) -> float:
+    """Largest error of double-precision C outputs, relative to each sample's largest output magnitude.
+
+    Per output and sample ``|c - ref| / (max |ref| + EXACT_ABS / EXACT_REL)``: the SIL criterion is that
+    this is at most :data:`~workbench.tolerances.EXACT_REL`.
+    """
+    from workbench.tolerances import EXACT_ABS, EXACT_REL
+
+    worst = 0.0
+    for o, r in zip(out, ref, strict=True):
+        if r.size == 0:
+            continue
+        scale = np.abs(r).max(axis=1, keepdims=True) + EXACT_ABS / EXACT_REL
+        worst = max(worst, float((np.abs(o - r) / scale).max()))
+    return worst
+
+
+@dataclass(frozen=True)
+class SingleCheck:
+    """Single-precision C against the double model, within the derived rounding-error bound.
+
+    Attributes
+    ----------
+    worst_ratio : float
+        Largest ``|c - ref| / bound`` over the bounded samples (<= 1: every error within its bound).
+    max_error : float
+        Largest absolute error over the bounded samples (units of the outputs).
+    n_samples, n_unbounded, n_ambiguous : int
+        Samples; those without a finite bound; those with an ambiguous comparison (excluded).
+    """
+
+    worst_ratio: float
+    max_error: float
+    n_samples: int
+    n_unbounded: int
+    n_ambiguous: int
+
+
+def single_check(f: ca.Function, out: list[np.ndarray], inputs: list[np.ndarray]) -> SingleCheck:
+    """Compare float C outputs of ``f`` at (float-representable) ``inputs`` with the double model."""
+    from workbench.rounding_error import rounding_error_bound
+
+    ref = reference_outputs(f, inputs)
+    eb = rounding_error_bound(f, inputs)
+    ok = ~eb.ambiguous & ~eb.unbounded
+    worst, emax = 0.0, 0.0
+    for o, r, b in zip(out, ref, eb.bounds, strict=True):
+        if r.size == 0 or not ok.any():
+            continue
+        err = np.abs(o - r)[ok]
+        emax = max(emax, float(err.max()))
+        worst = max(worst, float((err / np.maximum(b[ok], 1e-300)).max()))
+    return SingleCheck(worst, emax, int(ok.size), int(eb.unbounded.sum()), int(eb.ambiguous.sum()))
 
 
 # --------------------------------------------------------------------------------- closed loop with C
