@@ -17,9 +17,11 @@ else
 endif
 
 SRC    := $(wildcard workbench/*.py workbench/*/*.py)
+# Threaded BLAS on the stages' small matrices only fights over the two cores: one thread each.
+export OPENBLAS_NUM_THREADS := 1
 FLOTOR := models/flotor.toml
 
-.PHONY: all venv deps test test-slow lint bench simulate identify estimators verify bench-lite report clean
+.PHONY: all venv deps test test-slow lint bench simulate identify estimators rcc verify bench-lite report clean
 
 all: report
 
@@ -72,7 +74,7 @@ bench-lite: $(B)/bench/section.json
 $(B)/identification/section.json: models/scenarios/identification_flotor.toml \
 		$(wildcard models/configurations/*.toml) models/reference/table_2_8.toml $(FLOTOR) \
 		models/actuation.toml $(SRC) $(STAMP)
-	OPENBLAS_NUM_THREADS=1 $(PY) -m workbench identify --study $(B)/identification $(QFLAG)
+	$(PY) -m workbench identify --study $(B)/identification $(QFLAG)
 
 identify: $(B)/identification/section.json
 
@@ -87,8 +89,14 @@ $(B)/proofs/section.json: $(wildcard proofs/*.py) models/observers.toml $(SRC) $
 
 verify: $(B)/proofs/section.json
 
-SECTIONS := $(B)/flotor/section.json $(B)/identification/section.json $(B)/estimators/section.json $(B)/proofs/section.json \
-	$(B)/bench/section.json
+$(B)/rcc/section.json: $(wildcard models/control/*.toml) models/observers.toml models/sensors/thesis.toml \
+		models/actuation.toml $(FLOTOR) $(SRC) $(STAMP)
+	$(PY) -m workbench.rcc_study $(B)/rcc $(QFLAG)
+
+rcc: $(B)/rcc/section.json
+
+SECTIONS := $(B)/flotor/section.json $(B)/identification/section.json $(B)/estimators/section.json \
+	$(B)/rcc/section.json $(B)/proofs/section.json $(B)/bench/section.json
 
 $(B)/report/report.html: $(SECTIONS) $(SRC)
 	$(PY) -m workbench.report $(B) $(B)/report $(QFLAG)
