@@ -11,7 +11,7 @@ from workbench.torque_atlas import AtlasConfig, analyse_cell, cell_spec, run_cel
 __all__ = ["bench"]
 
 #: Small grid of the 1-vs-2-worker comparison (quick settings).
-_BENCH_CELLS = ((0.5625, 0.3), (0.5625, 0.6), (2.0, 0.5), (100.0, 0.5))
+_BENCH_CELLS = tuple((z, s) for z in (0.5625, 2.0) for s in (0.2, 0.4, 0.6, 0.8))
 
 
 def bench() -> list[tuple[str, float, str]]:
