@@ -21,7 +21,7 @@ SRC    := $(wildcard workbench/*.py workbench/*/*.py)
 export OPENBLAS_NUM_THREADS := 1
 FLOTOR := models/flotor.toml
 
-.PHONY: all venv deps test test-slow lint bench simulate identify estimators rcc verify bench-lite report clean
+.PHONY: all venv deps test test-slow lint bench simulate identify estimators rcc verify atlas bench-lite report clean
 
 all: report
 
@@ -95,8 +95,14 @@ $(B)/rcc/section.json: $(wildcard models/control/*.toml) models/observers.toml m
 
 rcc: $(B)/rcc/section.json
 
+$(B)/proofs/atlas_section/section.json: $(SRC) $(STAMP)
+	$(PY) -m workbench.torque_atlas $(B)/proofs --no-progress $(QFLAG)
+
+atlas: $(B)/proofs/atlas_section/section.json
+
 SECTIONS := $(B)/flotor/section.json $(B)/identification/section.json $(B)/estimators/section.json \
-	$(B)/rcc/section.json $(B)/proofs/section.json $(B)/bench/section.json
+	$(B)/rcc/section.json $(B)/proofs/section.json $(B)/proofs/atlas_section/section.json \
+	$(B)/bench/section.json
 
 $(B)/report/report.html: $(SECTIONS) $(SRC)
 	$(PY) -m workbench.report $(B) $(B)/report $(QFLAG)

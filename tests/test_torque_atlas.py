@@ -255,7 +255,7 @@ def test_single_cell_cli_and_quick_atlas(tmp_path) -> None:  # type: ignore[no-u
         assert row["locally_stable"] == (
             row["torque_fraction"] < ta.critical_torque_fraction(ta.stiffness_number(row["kp"], row["kv"]))
         )
-    sec = read_section(tmp_path / "atlas" / "section.json")
+    sec = read_section(tmp_path / "atlas" / "atlas_section" / "section.json")
     assert sec.key == "atlas"
     assert sec.claims[0].claim == "3-D torque estimator under constant torque"
     assert sec.claims[0].thesis == "open (Sections 4.3.2, 4.4)"

@@ -49,6 +49,7 @@ import json
 import logging
 import math
 import os
+import shutil
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
@@ -1725,7 +1726,11 @@ def _section(
         claims=(claim,),
         quick=quick,
     )
-    write_section(out, section)
+    # The report section lives in its own folder: build/proofs also holds the proof files' section.
+    section_dir = out / "atlas_section"
+    section_dir.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(out / "torque3d_atlas.png", section_dir / "torque3d_atlas.png")
+    write_section(section_dir, section)
 
 
 def run_atlas(
@@ -1735,7 +1740,9 @@ def run_atlas(
     workers: int = 2,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Run (or resume) the atlas sweep; write ``torque3d_atlas.json``, the figure and ``section.json``.
+    """Run (or resume) the atlas sweep; write ``torque3d_atlas.json``, the figure and the report section.
+
+    The section goes to ``out_dir/atlas_section/section.json`` (``out_dir`` is shared with the proofs).
 
     Parameters
     ----------
