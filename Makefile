@@ -21,7 +21,7 @@ SRC    := $(wildcard workbench/*.py workbench/*/*.py)
 export OPENBLAS_NUM_THREADS := 1
 FLOTOR := models/flotor.toml
 
-.PHONY: all venv deps test test-slow lint bench simulate identify estimators rcc verify atlas bench-lite report clean
+.PHONY: all venv deps test test-slow lint bench simulate identify estimators rcc verify atlas codegen bench-lite report clean
 
 all: report
 
@@ -100,9 +100,16 @@ $(B)/proofs/atlas_section/section.json: $(SRC) $(STAMP)
 
 atlas: $(B)/proofs/atlas_section/section.json
 
+$(B)/codegen/section.json: $(wildcard models/codegen*.toml) models/scenarios/codegen_rcc_hover.toml \
+		$(wildcard models/control/*.toml) models/observers.toml models/actuation.toml $(FLOTOR) \
+		$(wildcard workbench/codegen_c/*) $(SRC) $(STAMP)
+	$(PY) -m workbench codegen models/codegen.toml --out $(B)/codegen $(QFLAG)
+
+codegen: $(B)/codegen/section.json
+
 SECTIONS := $(B)/flotor/section.json $(B)/identification/section.json $(B)/estimators/section.json \
 	$(B)/rcc/section.json $(B)/proofs/section.json $(B)/proofs/atlas_section/section.json \
-	$(B)/bench/section.json
+	$(B)/codegen/section.json $(B)/bench/section.json
 
 $(B)/report/report.html: $(SECTIONS) $(SRC)
 	$(PY) -m workbench.report $(B) $(B)/report $(QFLAG)
