@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -28,10 +29,11 @@ from workbench.control import (
     rcc_law,
     spectral_radius,
 )
+from workbench.corrected_observers import build_corrected_update
 from workbench.model_files import ModelFileError
-from workbench.observers import load_observer_config
+from workbench.observers import EstimatorModel, build_estimator_update, load_observer_config
 from workbench.plant import state_derivative
-from workbench.quaternion import quat_multiply, random_unit_quaternions, rotation_matrix
+from workbench.quaternion import quat_exp, quat_multiply, random_unit_quaternions, rotation_matrix
 from workbench.rigid_body import FlotorParams, load_flotor
 from workbench.simulate import InitialState, Scenario, Simulator
 from workbench.tolerances import EXACT_ABS, EXACT_REL
@@ -305,3 +307,49 @@ def test_attitude_law_takes_short_way() -> None:
     a = rcc_law(FLOTOR.theta, prm, [0, 0, 0], [0, 0, 0], q, [0.1, 0, 0], [0, 0, 0], [1, 0, 0, 0], G)[0]
     b = rcc_law(FLOTOR.theta, prm, [0, 0, 0], [0, 0, 0], -q, [0.1, 0, 0], [0, 0, 0], [1, 0, 0, 0], G)[0]
     np.testing.assert_allclose(np.array(a), np.array(b), rtol=1e-12, atol=1e-14)
+
+
+def _two_call_reference(cfg: RCCConfig, source: str, x0: np.ndarray) -> Any:
+    """The former controller step's observer: advance over the last-but-one interval, then read at t_k."""
+    emodel = EstimatorModel(cfg.model, cfg.observer)
+    upd = build_corrected_update(emodel) if source == "input_corrected" else build_estimator_update(emodel)
+    n_o = int(upd.size1_in(0))
+    xo, p_prev, q_prev, started = x0[1 : 1 + n_o], x0[1 + n_o : 4 + n_o], x0[4 + n_o : 8 + n_o], False
+
+    def step(p: np.ndarray, q: np.ndarray, w_prev: np.ndarray) -> dict[str, np.ndarray]:
+        nonlocal xo, p_prev, q_prev, started
+        x_k = upd(state=xo, position=p_prev, attitude=q_prev, wrench=w_prev)["state_next"] if started else xo
+        now = upd(state=x_k, position=p, attitude=q, wrench=w_prev)
+        xo, p_prev, q_prev, started = np.array(x_k).ravel(), p, q, True
+        return {k: np.array(v).ravel() for k, v in now.items()}
+
+    return step
+
+
+@pytest.mark.parametrize("source", ["observer", "output_corrected", "input_corrected"])
+def test_single_update_step_equals_two_call_formulation(source: str) -> None:
+    cfg = RCCConfig("t", FLOTOR, np.array([0.05, 0, 0]), _gains(), velocity_source=source, observer=OBS)
+    step, x0, names = build_rcc_step(cfg)
+    ref = _two_call_reference(cfg, source, x0)
+    key = {"observer": "", "output_corrected": "_corrected", "input_corrected": "_input_corrected"}[source]
+    offs = np.cumsum([0, *[n for _, n in names]])
+    idx = {nm: slice(offs[i], offs[i + 1]) for i, (nm, _) in enumerate(names)}
+    rng = np.random.default_rng(7)
+    x, w_prev = x0, np.array([0, 0, FLOTOR.theta[0] * 9.81, 0, 0, 0]) + rng.normal(0, 0.5, 6)
+    p, phi = np.zeros(3), np.zeros(3)
+    for k in range(40):
+        p = p + rng.normal(0, 2e-4, 3)
+        phi = phi + rng.normal(0, 3e-3, 3)
+        q = np.array(quat_exp(phi)).ravel()
+        u, x, sig = step(x, p, q, w_prev, 0.002 * k, np.zeros(3), np.zeros(3), cfg.params)
+        sig, r = np.array(sig).ravel(), ref(p, q, w_prev)
+        for got, want in (
+            (sig[idx["velocity"]], r["velocity" + key]),
+            (sig[idx["omega_body"]], r["omega_body" + key]),
+            (sig[idx["wrench_est"]], r["wrench_est"]),
+        ):
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * (1 + np.abs(want).max()))
+        np.testing.assert_array_equal(sig[idx["observer_flags"]], r["flags"])
+        x = np.array(x).ravel()
+        # Any applied wrench, not only the command (saturation, a supervisor), must be taken as applied.
+        w_prev = np.array(u).ravel() + rng.normal(0, 0.2, 6)

@@ -87,6 +87,7 @@ from workbench.observers import (
     EstimatorConfig,
     EstimatorModel,
     build_estimator_update,
+    build_wrench_setter,
     load_observer_config,
 )
 from workbench.observers import initial_state as observer_initial_state
@@ -828,13 +829,15 @@ def build_rcc_step(
         st_next = ca.vertcat(p_u, q_u, *nxt)
     else:
         upd, _ = _observer_update(cfg, source)
+        emodel = EstimatorModel(cfg.model, cfg.observer)  # type: ignore[arg-type]
+        set_w = build_wrench_setter(emodel, corrected=source == "input_corrected")
         n_o = int(upd.size1_in(0))
-        xo, p_prev, q_prev = st[0:n_o], st[n_o : n_o + 3], st[n_o + 3 : n_o + 7]
-        adv = upd(state=xo, position=p_prev, attitude=q_prev, wrench=w_prev)
-        # Advance over the last interval (none before the first update), then read the estimates at t_k
-        # (they do not depend on the wrench argument).
-        x_k = _select(first, xo, adv["state_next"])
-        now = upd(state=x_k, position=p, attitude=q, wrench=w_prev)
+        xo = st[0:n_o]
+        p_prev, q_prev = st[n_o : n_o + 3], st[n_o + 3 : n_o + 7]
+        # The stored observer state is at t_(k-1) with the wrench then unknown; set the one applied over the
+        # last interval (the start state already holds its own), then one update integrates to t_k.
+        x_in = _select(first, xo, set_w(xo, w_prev))
+        now = upd(state=x_in, position=p, attitude=q, wrench=w_prev)
         p_u, q_u = _select(ok, p, p_prev), _select(ok, q, q_prev)
         if source == "observer":
             v, w = now["velocity"], now["omega_body"]
@@ -842,7 +845,7 @@ def build_rcc_step(
             v, w = now["velocity_corrected"], now["omega_body_corrected"]
         else:
             v, w = now["velocity_input_corrected"], now["omega_body_input_corrected"]
-        st_next = ca.vertcat(x_k, p_u, q_u)
+        st_next = ca.vertcat(now["state_next"], p_u, q_u)
         extra_sig = [now["wrench_est"], now["flags"]]
         extra_names = [("wrench_est", 6), ("observer_flags", 4)]
 

@@ -69,6 +69,7 @@ __all__ = [
     "build_estimator_update",
     "build_force_update",
     "build_torque_update",
+    "build_wrench_setter",
     "cached_function",
     "force_discretisation",
     "force_observer_ode",
@@ -643,6 +644,49 @@ def build_estimator_update(model: EstimatorModel, sign_mode: str | None = None) 
             "flags",
         ],
     )
+
+
+def _set_wrench_slots(model: EstimatorModel, x: Any, w: Any, extra_f: Any, extra_t: Any) -> Any:
+    """One observer's state with its stored previous force/torque replaced as its update would store them."""
+    nf = _size(FORCE_STATE)
+    sf, stq = unpack_state(x[:nf], FORCE_STATE), unpack_state(x[nf:], TORQUE_STATE)
+    c = ca.DM(model.flotor.com)
+    ok = _valid(w, extra_f, extra_t)
+    # The update transforms with the attitude it then stores (q_last / q_prev), so the stored ones are exact.
+    f_new = ca.mtimes(rotation_matrix(sf["q_last"]), w[0:3]) + model.flotor.mass * _gravity(model) + extra_f
+    t_new = ca.mtimes(rotation_matrix(stq["q_prev"]), w[3:6] - ca.cross(c, w[0:3])) + extra_t
+    sf["force_prev"] = _select(ok, f_new, sf["force_prev"])
+    stq["torque_prev"] = _select(ok, t_new, stq["torque_prev"])
+    return ca.vertcat(*[sf[k] for k, _ in FORCE_STATE], *[stq[k] for k, _ in TORQUE_STATE])
+
+
+def build_wrench_setter(model: EstimatorModel, corrected: bool = False) -> ca.Function:
+    """``set_applied_wrench(state, wrench) -> state_set``: rewrite the stored previous-interval wrench.
+
+    An update at ``t_k`` stores the wrench it is given (body frame about the origin, N and N m) for the
+    integration over ``[t_k, t_(k+1))``, transformed to the inertial frame with the attitude it stores. When
+    that wrench was not known at ``t_k`` (a controller computes it after reading the estimates), this sets the
+    slots afterwards exactly as the update would have, so one update per sample suffices. A non-finite
+    ``wrench`` keeps the stored one (the update's hold). ``state`` is that of :func:`build_estimator_update`,
+    or with ``corrected`` that of the input-corrected update (first observer then second): the second
+    observer's slots also get the first observer's estimates at ``t_k`` (from its stored ``x_err`` and
+    ``e_last``, as its update adds them).
+    """
+    n1 = _size(FORCE_STATE) + _size(TORQUE_STATE)
+    x = ca.SX.sym("state", 2 * n1 if corrected else n1)
+    w = ca.SX.sym("wrench", 6)
+    z3 = ca.DM.zeros(3)
+    parts = [_set_wrench_slots(model, x[:n1], w, z3, z3)]
+    if corrected:
+        g = model.config.gains
+        sf = unpack_state(x[: _size(FORCE_STATE)], FORCE_STATE)
+        stq = unpack_state(x[_size(FORCE_STATE) : n1], TORQUE_STATE)
+        R = rotation_matrix(stq["q_prev"])
+        J_I_inv = inv3(ca.mtimes(ca.mtimes(R, ca.DM(model.flotor.inertia_com)), R.T))
+        f_est_I = g.kp_force * sf["x_err_last"]
+        tau_est_I = g.kp_torque / 2 * ca.mtimes(J_I_inv, stq["e_last"][1:4] * stq["sign"])
+        parts.append(_set_wrench_slots(model, x[n1:], w, f_est_I, tau_est_I))
+    return ca.Function("set_applied_wrench", [x, w], [ca.vertcat(*parts)], ["state", "wrench"], ["state_set"])
 
 
 def _assemble_outputs(
