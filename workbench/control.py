@@ -86,9 +86,11 @@ from workbench.model_files import (
 from workbench.observers import (
     EstimatorConfig,
     EstimatorModel,
+    all_finite,
     build_estimator_update,
     build_wrench_setter,
     load_observer_config,
+    select,
 )
 from workbench.observers import initial_state as observer_initial_state
 from workbench.plant import N_STATE, rk4_substep
@@ -129,7 +131,6 @@ N_PARAMS = sum(n for _, n in PARAM_LAYOUT)
 FLAG_NAMES = ("measurement_fault", "current_saturation", "attitude_singular")
 #: |q_e0| below which the attitude law (which divides by q_e0) is flagged as near its singularity.
 ATTITUDE_SINGULAR_Q0 = 0.1
-_FINITE_LIMIT = 1e300
 #: Frequencies (log-spaced from 0.01 rad/s to Nyquist) at which the loop-at-a-time margins are evaluated.
 MARGIN_GRID_POINTS = 1500
 #: Relative residual at which the Newton search for the closed-loop equilibrium stops.
@@ -740,18 +741,6 @@ def load_control_config(path: str | Path) -> RCCConfig:
 # ------------------------------------------------------------------------------------ controller step
 
 
-def _valid(*xs: Any) -> Any:
-    ok: Any = 1
-    for x in xs:
-        for i in range(x.numel()):
-            ok = ca.logic_and(ok, ca.fabs(x[i]) < _FINITE_LIMIT)
-    return ok
-
-
-def _select(c: Any, a: Any, b: Any) -> Any:
-    return ca.vertcat(*[ca.if_else(c, a[i], b[i]) for i in range(a.numel())])
-
-
 def _observer_update(cfg: RCCConfig, source: str) -> tuple[ca.Function, np.ndarray]:
     """The observer's discrete update and its initial state (at rest at the reference pose)."""
     emodel = EstimatorModel(cfg.model, cfg.observer)  # type: ignore[arg-type]
@@ -798,7 +787,7 @@ def build_rcc_step(
     prm = ca.SX.sym("params", N_PARAMS)
     started = s[0]
     st = s[1:]
-    ok = _valid(p, q)
+    ok = all_finite(p, q)
     # A comparison, not ``1 - started``: if_else takes any non-zero condition as true, so a started flag
     # off 1 by rounding (e.g. in an equilibrium search) must not re-select the first-update branch.
     first = started < 0.5
@@ -806,17 +795,17 @@ def build_rcc_step(
     extra_names: list[tuple[str, int]] = []
 
     if source == "true":
-        p_u, q_u = _select(ok, p, ca.DM.zeros(3)), _select(ok, q, ca.DM([1, 0, 0, 0]))
+        p_u, q_u = select(ok, p, ca.DM.zeros(3)), select(ok, q, ca.DM([1, 0, 0, 0]))
         v, w = v_true, w_true
         st_next = ca.SX(0, 1)
     elif source == "differentiated":
         A, B, C, D = cfg.differentiator.state_space(cfg.rate_hz)
         n = cfg.differentiator.order
         p_prev, q_prev = st[0:3], st[3:7]
-        p_u, q_u = _select(ok, p, p_prev), _select(ok, q, q_prev)
+        p_u, q_u = select(ok, p, p_prev), select(ok, q, q_prev)
         # On the first update there is no earlier pose: start from rest instead of a spurious jump.
-        p_prev = _select(first, p_u, p_prev)
-        q_prev = _select(first, q_u, q_prev)
+        p_prev = select(first, p_u, p_prev)
+        q_prev = select(first, q_u, q_prev)
         raw = ca.vertcat((p_u - p_prev) / T, quat_log(quat_multiply(quat_conjugate(q_prev), q_u)) / T)
         xf = st[7:]
         outs, nxt = [], []
@@ -836,9 +825,9 @@ def build_rcc_step(
         p_prev, q_prev = st[n_o : n_o + 3], st[n_o + 3 : n_o + 7]
         # The stored observer state is at t_(k-1) with the wrench then unknown; set the one applied over the
         # last interval (the start state already holds its own), then one update integrates to t_k.
-        x_in = _select(first, xo, set_w(xo, w_prev))
+        x_in = select(first, xo, set_w(xo, w_prev))
         now = upd(state=x_in, position=p, attitude=q, wrench=w_prev)
-        p_u, q_u = _select(ok, p, p_prev), _select(ok, q, q_prev)
+        p_u, q_u = select(ok, p, p_prev), select(ok, q, q_prev)
         if source == "observer":
             v, w = now["velocity"], now["omega_body"]
         elif source == "output_corrected":
@@ -855,7 +844,7 @@ def build_rcc_step(
     R_ref = rotation_matrix(ca.DM(cfg.attitude_ref))
     pR_ref = ca.DM(cfg.position_ref) + ca.mtimes(R_ref, r_R)
     o = _law(ca.DM(model.theta), r_R, p_u, v, q_n, w, pR_ref, ca.DM(cfg.attitude_ref), K, g)
-    wrench = _select(ok, o["wrench"], w_prev)
+    wrench = select(ok, o["wrench"], w_prev)
     if cfg.limits.actuation is not None:
         cur = ca.mtimes(ca.DM(cfg.limits.actuation.inverse), wrench)
         lim = ca.DM(cfg.limits.actuation.current_limits)

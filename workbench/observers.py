@@ -394,7 +394,8 @@ def force_discretisation(
 # ---------------------------------------------------------------------------------- discrete updates
 
 
-def _valid(*xs: Any) -> Any:
+def all_finite(*xs: Any) -> Any:
+    """Symbolic flag (1/0): every entry of every argument is finite (``|x| < 1e300``; NaN compares false)."""
     ok: Any = 1
     for x in xs:
         for i in range(x.numel()):
@@ -402,7 +403,8 @@ def _valid(*xs: Any) -> Any:
     return ok
 
 
-def _select(c: Any, a: Any, b: Any) -> Any:
+def select(c: Any, a: Any, b: Any) -> Any:
+    """Entrywise ``a if c else b`` for columns (``if_else`` per entry, so a NaN branch cannot leak)."""
     return ca.vertcat(*[ca.if_else(c, a[i], b[i]) for i in range(a.numel())])
 
 
@@ -444,11 +446,11 @@ def build_force_update(
     w = ca.SX.sym("wrench", 6)
     extra = ca.SX.sym("extra_force", 3)
     st = unpack_state(x, FORCE_STATE)
-    ok = _valid(p, q, w, extra)
+    ok = all_finite(p, q, w, extra)
     q_al = ca.if_else(ca.dot(q, st["q_last"]) < 0, -1, 1) * q
-    q_use = _select(ok, q_al / ca.norm_2(q_al + (1 - ok)), st["q_last"])
+    q_use = select(ok, q_al / ca.norm_2(q_al + (1 - ok)), st["q_last"])
     R = rotation_matrix(q_use)
-    p_end = _select(ok, p + ca.mtimes(R, ca.DM(fl.com)), st["p_prev"])
+    p_end = select(ok, p + ca.mtimes(R, ca.DM(fl.com)), st["p_prev"])
     slope = (p_end - st["p_prev"]) / cfg.dt
     xh_next, vh_next = [], []
     for i in range(3):
@@ -464,8 +466,8 @@ def build_force_update(
         vh_next.append(zn[1])
     xh, vh = ca.vertcat(*xh_next), ca.vertcat(*vh_next)
     x_err_now = p_end - xh
-    x_err = _select(ok, x_err_now, st["x_err_last"])
-    f_next = _select(ok, ca.mtimes(R, w[0:3]) + m * _gravity(model) + extra, st["force_prev"])
+    x_err = select(ok, x_err_now, st["x_err_last"])
+    f_next = select(ok, ca.mtimes(R, w[0:3]) + m * _gravity(model) + extra, st["force_prev"])
     f_est_I = g.kp_force * x_err
     v_corr = vh + g.kv_force / m * x_err_now
     x_next = ca.vertcat(xh, vh, p_end, f_next, x_err, q_use)
@@ -540,9 +542,9 @@ def build_torque_update(
     w = ca.SX.sym("wrench", 6)
     extra = ca.SX.sym("extra_torque", 3)
     st = unpack_state(x, TORQUE_STATE)
-    ok = _valid(q, w, extra)
+    ok = all_finite(q, w, extra)
     q_al = ca.if_else(ca.dot(q, st["q_prev"]) < 0, -1, 1) * q
-    q_end = _select(ok, q_al / ca.norm_2(q_al + (1 - ok)), st["q_prev"])
+    q_end = select(ok, q_al / ca.norm_2(q_al + (1 - ok)), st["q_prev"])
     phi = quat_log(quat_multiply(q_end, quat_conjugate(st["q_prev"])))
     if cfg.measurement_hold == "zoh":
         phi = ca.DM.zeros(3)
@@ -566,7 +568,7 @@ def build_torque_update(
     R = rotation_matrix(q_end)
     J_I_inv = J_inv_at(q_end)
     e_now = quat_multiply(q_end, quat_conjugate(qh))
-    e_q = _select(ok, e_now, st["e_last"])
+    e_q = select(ok, e_now, st["e_last"])
     s = _select_sign(e_q[0], s_prev, mode, cfg.hysteresis)
     w_obs, _, tau_est_I, omega_hat, _ = _torque_rhs(
         J_I_inv, g.kp_torque, g.kv_torque, q_end, qh, hh, ca.DM.zeros(3), s
@@ -577,7 +579,7 @@ def build_torque_update(
     w_corr = omega_hat + g.kv_torque * ca.mtimes(J_I_inv, es)
     del w_obs
     tau_body_c = w[3:6] - ca.cross(c, w[0:3])
-    tau_next = _select(ok, ca.mtimes(R, tau_body_c) + extra, st["torque_prev"])
+    tau_next = select(ok, ca.mtimes(R, tau_body_c) + extra, st["torque_prev"])
     sat = ca.norm_2(e_q[1:4]) >= cfg.saturation_fraction
     flags = ca.vertcat(1 - ok, sat, s, ca.fabs(s - s_prev) > 0)
     x_next = ca.vertcat(qh, hh, s, e_q, tau_next, q_end)
@@ -651,12 +653,12 @@ def _set_wrench_slots(model: EstimatorModel, x: Any, w: Any, extra_f: Any, extra
     nf = _size(FORCE_STATE)
     sf, stq = unpack_state(x[:nf], FORCE_STATE), unpack_state(x[nf:], TORQUE_STATE)
     c = ca.DM(model.flotor.com)
-    ok = _valid(w, extra_f, extra_t)
+    ok = all_finite(w, extra_f, extra_t)
     # The update transforms with the attitude it then stores (q_last / q_prev), so the stored ones are exact.
     f_new = ca.mtimes(rotation_matrix(sf["q_last"]), w[0:3]) + model.flotor.mass * _gravity(model) + extra_f
     t_new = ca.mtimes(rotation_matrix(stq["q_prev"]), w[3:6] - ca.cross(c, w[0:3])) + extra_t
-    sf["force_prev"] = _select(ok, f_new, sf["force_prev"])
-    stq["torque_prev"] = _select(ok, t_new, stq["torque_prev"])
+    sf["force_prev"] = select(ok, f_new, sf["force_prev"])
+    stq["torque_prev"] = select(ok, t_new, stq["torque_prev"])
     return ca.vertcat(*[sf[k] for k, _ in FORCE_STATE], *[stq[k] for k, _ in TORQUE_STATE])
 
 
