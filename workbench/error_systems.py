@@ -419,6 +419,20 @@ def _composed_torque_rates(
     return {"q": q, "h": h, "qh": qh, "hh": hh, "tau_app": tau_app, "rate": rate, "w_obs": w_obs}
 
 
+def _stationary_point(Jm: Any, kp: Any, kv: Any, tau0v: Any) -> dict[str, Any]:
+    """The stationary point (3.30) on the hemisphere e0 > 0: e = (2/kp) J tau0, mu = kv e."""
+    e_eq = 2 / kp * ca.mtimes(Jm, tau0v)
+    return {
+        "mu_x": kv * e_eq[0],
+        "mu_y": kv * e_eq[1],
+        "mu_z": kv * e_eq[2],
+        "e0": ca.sqrt(1 - ca.dot(e_eq, e_eq)),
+        "e_x": e_eq[0],
+        "e_y": e_eq[1],
+        "e_z": e_eq[2],
+    }
+
+
 def torque_error_system_3d(
     J: Any, kp: Any, kv: Any, tau0: Any, omega: Any = None, hemisphere: bool = False
 ) -> ErrorSystem:
@@ -478,16 +492,7 @@ def torque_error_system_3d(
     rate = ca.simplify(rate)
     e0, e = eq[0], eq[1:4]
     s = 1 if hemisphere else sgn(e0)
-    e_eq = 2 / kp * ca.mtimes(Jm, tau0v)
-    equilibrium = {
-        "mu_x": kv * e_eq[0],
-        "mu_y": kv * e_eq[1],
-        "mu_z": kv * e_eq[2],
-        "e0": ca.sqrt(1 - ca.dot(e_eq, e_eq)),
-        "e_x": e_eq[0],
-        "e_y": e_eq[1],
-        "e_z": e_eq[2],
-    }
+    equilibrium = _stationary_point(Jm, kp, kv, tau0v)
     w_rel = ca.mtimes(Jinv, mu - kv * e * s)
     at_rest = omega is None or (not _is_sx(w_body) and float(ca.norm_2(w_body)) == 0.0)
     return ErrorSystem(
@@ -568,16 +573,7 @@ def printed_torque_error_system_3d(
         -0.5 * ca.dot(e, w_rel),
         0.5 * ca.mtimes(e0 * ca.SX.eye(3) - skew(e), w_rel),
     )
-    e_eq = 2 / kp * ca.mtimes(Jm, tau0v)
-    equilibrium = {
-        "mu_x": kv * e_eq[0],
-        "mu_y": kv * e_eq[1],
-        "mu_z": kv * e_eq[2],
-        "e0": ca.sqrt(1 - ca.dot(e_eq, e_eq)),
-        "e_x": e_eq[0],
-        "e_y": e_eq[1],
-        "e_z": e_eq[2],
-    }
+    equilibrium = _stationary_point(Jm, kp, kv, tau0v)
     return ErrorSystem(
         states=ca.vertcat(mu, eq),
         state_names=TORQUE_STATE_NAMES,

@@ -828,17 +828,31 @@ def region_of_attraction(
             best_rho, best_cert, lo = mid, cert, mid
         else:
             hi = mid
+    return _roa_result(best_rho, best_cert, raw, "no level validated", ball, rho_upper, "bisection", timer)
+
+
+def _roa_result(
+    best_rho: float,
+    best_cert: Any,
+    raw: float,
+    why: str,
+    ball: Any,
+    rho_upper: float | None,
+    method: str,
+    timer: _Timer,
+) -> RegionOfAttraction:
+    """The result of a region search: the validated level if any, else the raw solver level, unproved."""
     validated = best_cert is not None
     return RegionOfAttraction(
         rho=best_rho if validated else raw,
         validated=validated,
         rho_solver=raw,
         status="proved" if validated else "numerical",
-        reason="" if validated else "no level validated",
+        reason="" if validated else why,
         ball_radius=ball(best_rho) if validated else None,
         rho_upper=rho_upper,
         certificate=best_cert,
-        method="bisection",
+        method=method,
         n_solves=timer.n,
         build_time_s=timer.build,
         solve_time_s=timer.solve,
@@ -912,21 +926,8 @@ def _roa_multiplier(
                 if cert.proved:
                     best_rho, best_cert = rho, cert
                     break
-    validated = best_cert is not None
-    return RegionOfAttraction(
-        rho=best_rho if validated else raw,
-        validated=validated,
-        rho_solver=raw,
-        status="proved" if validated else "numerical",
-        reason="" if validated else "; ".join(reasons) or "no level validated",
-        ball_radius=ball(best_rho) if validated else None,
-        rho_upper=rho_upper,
-        certificate=best_cert,
-        method="multiplier",
-        n_solves=timer.n,
-        build_time_s=timer.build,
-        solve_time_s=timer.solve,
-    )
+    why = "; ".join(reasons) or "no level validated"
+    return _roa_result(best_rho, best_cert, raw, why, ball, rho_upper, "multiplier", timer)
 
 
 def find_lyapunov(
