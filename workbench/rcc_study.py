@@ -210,22 +210,29 @@ def _points(res: Any, r: np.ndarray) -> dict[str, np.ndarray]:
     return {"remote_centre": P + Rr, "origin": P, "image": P - Rr}
 
 
+def _fly_demo(
+    name: str, duration: float, plant: Any, cfg: Any, seed: int, environment: tuple[Any, ...]
+) -> Any:
+    """Fly one Chapter 6 demonstration: the RCC controller, one sample of delay, the thesis sensor."""
+    scn = Scenario(
+        name,
+        duration,
+        plant,
+        rcc_controller(cfg),
+        computation_delay=True,
+        seed=seed,
+        sensor=_sensor(),
+        environment=environment,
+    )
+    return Simulator(scn).run()
+
+
 def demo_fig626(duration: float = 4.0) -> tuple[dict[str, Any], Any]:
     """Remote centre at [5,0,0] cm, stiff position (4000 N/m), compliant orientation, light shaking."""
     plant, obs, limits = _setup()
     cfg = _config("fig6_26", plant, [5, 0, 0], [4000] * 3, [0.05] * 3, "output_corrected", obs, limits)
     shake = HandShaking.create([0.02] * 3 + [0.002] * 3, 0.5, duration - 0.5, seed=3)
-    scn = Scenario(
-        "fig6_26",
-        duration,
-        plant,
-        rcc_controller(cfg),
-        computation_delay=True,
-        seed=1,
-        sensor=_sensor(),
-        environment=(shake,),
-    )
-    res = Simulator(scn).run()
+    res = _fly_demo("fig6_26", duration, plant, cfg, 1, (shake,))
     pts = _points(res, cfg.remote_centre)
     k = res.t > 0.5
     sd = {n: np.std(v[k], axis=0) for n, v in pts.items()}
@@ -248,17 +255,7 @@ def demo_fig627(duration: float = 4.0) -> tuple[dict[str, Any], Any]:
         "fig6_27", plant, [0, 0, 1], [4000] * 3, [40 * k, k, 40 * k], "output_corrected", obs, limits
     )
     shake = HandShaking.create([0.05] * 3 + [0.002] * 3, 0.5, duration - 0.5, seed=5)
-    scn = Scenario(
-        "fig6_27",
-        duration,
-        plant,
-        rcc_controller(cfg),
-        computation_delay=True,
-        seed=2,
-        sensor=_sensor(),
-        environment=(shake,),
-    )
-    res = Simulator(scn).run()
+    res = _fly_demo("fig6_27", duration, plant, cfg, 2, (shake,))
     pts = _points(res, cfg.remote_centre)
     sel = res.t > 0.5
     out: dict[str, Any] = {"out_of_plane_fraction": {}, "rms_mm": {}}
@@ -284,17 +281,7 @@ def demo_fig628(duration: float = 5.0) -> tuple[dict[str, Any], Any]:
         StepWrench.create([0, 0, 0, 0, 0.002, 0], 0.5, 2.0),
         StepWrench.create([0, 0, 0, 0.02, 0, 0], 2.5, 4.5),
     )
-    scn = Scenario(
-        "fig6_28",
-        duration,
-        plant,
-        rcc_controller(cfg),
-        computation_delay=True,
-        seed=3,
-        sensor=_sensor(),
-        environment=env,
-    )
-    res = Simulator(scn).run()
+    res = _fly_demo("fig6_28", duration, plant, cfg, 3, env)
     t = res.t
     tau = res.signals["ctrl.wrench_est"][:, 3:6]
     b = res.signals["attitude_measured"][:, 1:4]
