@@ -78,3 +78,13 @@ def test_quick_study_writes_table_section_and_meets_steady_state(tmp_path: Path)
     raw = res["table"]["numerical differentiation (raw backward difference)"]
     assert out["velocity_noise_m_s"] < raw["velocity_noise_m_s"]
     assert res["analysis"]["same_poles_claim_holds"] is False
+    # the contact-band observer meets every velocity criterion with the thesis sensor, the thesis-structure
+    # corrected observers do not (their linear cut stops short)
+    acc = res["acceptance"]["thesis"]
+    cb = "contact-band observer (Kalman with the contact's band; not in the thesis)"
+    assert acc["met_by"] == [cb]
+    assert acc["corrected"][cb]["velocity_error_reduction"] >= 10
+    assert acc["corrected"][cb]["omega_error_reduction"] >= 10
+    assert res["table"][cb]["force_steady_state_rel"] < 0.01
+    assert res["table"][cb]["torque_steady_state_rel"] < 0.01
+    assert not acc["corrected"]["output-corrected (5.92/5.93)"]["velocity_pass_10x"]

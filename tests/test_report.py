@@ -85,6 +85,18 @@ def test_malformed_section_is_reported_not_dropped(tmp_path):
     assert "Unreadable sections" in html_path.read_text()
 
 
+def test_two_sections_with_one_key_are_refused(tmp_path):
+    """A stale copy of a stage's output under build/ must not silently replace the current one."""
+    make_section(tmp_path, "flotor")
+    stale = tmp_path / "build" / "old" / "flotor"
+    stale.parent.mkdir()
+    import shutil
+
+    shutil.copytree(tmp_path / "build" / "flotor", stale)
+    with pytest.raises(ValueError, match=r"'flotor' is written by both .*old"):
+        build_report(tmp_path / "build", tmp_path / "out")
+
+
 @pytest.mark.skipif(find_chromium() is None, reason="headless Chromium not installed (make deps)")
 def test_html_renders_in_headless_chromium(tmp_path):
     make_section(tmp_path, "flotor")

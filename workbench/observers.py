@@ -233,7 +233,7 @@ def load_observer_config(path: str | Path) -> EstimatorConfig:
         path=path,
         name="",
         required=("gains", "second_observer", "options"),
-        optional=("baselines", "study"),
+        optional=("baselines", "study", "contact_band"),
     )
     gains = _gains_from(doc["gains"], path, "gains")
     second = _gains_from(doc["second_observer"], path, "second_observer")

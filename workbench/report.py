@@ -120,6 +120,12 @@ def collect_sections(build_dir: Path) -> tuple[list[tuple[str, str, str, Section
         except ValueError as exc:
             problems.append(str(exc))
             continue
+        if s.key in found:
+            # two stage outputs claim one section: which is current cannot be told, so refuse to choose
+            raise ValueError(
+                f"report: section key {s.key!r} is written by both {found[s.key][1] / 'section.json'} and "
+                f"{path}; remove the stale one (only build/quick is ignored)"
+            )
         found[s.key] = (s, path.parent)
     ordered: list[tuple[str, str, str, Section | None, Path]] = []
     for key, stage, title in SECTION_ORDER:
