@@ -8,7 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.estimator_study import SENSOR_FILES, load_sensor_file, run_study, settling_time
+from workbench.estimator_study import (
+    SENSOR_FILES,
+    design_margin,
+    load_sensor_file,
+    run_study,
+    settling_time,
+)
 from workbench.model_files import ModelFileError
 from workbench.report_section import read_section
 from workbench.scenario import load_scenario
@@ -20,6 +26,13 @@ def test_settling_time_of_a_first_order_step() -> None:
     ts = settling_time(t, y, 0.2, 1.0, 0.02)
     assert ts == pytest.approx(0.01 * np.log(1 / 0.02), abs=2e-3)
     assert settling_time(t, np.zeros_like(t), 0.2, 1.0, 0.02) == np.inf
+
+
+def test_design_margin_is_the_tightest_criterion() -> None:
+    assert design_margin(11.0, 0.5, 0.002) == pytest.approx(0.1)  # the cut binds
+    assert design_margin(20.0, 0.95, 0.002) == pytest.approx(0.05)  # the noise floor binds
+    assert design_margin(20.0, 0.5, 0.009) == pytest.approx(0.1)  # the constant-wrench error binds
+    assert design_margin(9.0, 0.5, 0.0) < 0 and design_margin(20.0, 1.2, 0.0) < 0
 
 
 def test_thesis_sensor_file_matches_the_calibrated_identification_scenario(models_dir: Path) -> None:

@@ -350,14 +350,32 @@ def _acceptance(rows: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
     return acc
 
 
-#: Extra logs on which the designs chosen on the study's own logs are scored: offsets added to the
-#: sensor-noise seed of the hand-shaking and rest scenarios and to the hand-shaking wrench's seed.
-ROBUSTNESS_SEED_OFFSETS = (1, 2, 3, 4)
+#: Seed offsets (added to the sensor-noise seed of the hand-shaking, rest and constant-wrench scenarios and to
+#: the hand-shaking wrench's seed) of the logs the contact-band design is CHOSEN on (0: the study's own logs)
+#: and of the logs it is then VALIDATED on, with every design unchanged.
+DESIGN_SEED_OFFSETS = (0, 1, 2)
+VALIDATION_SEED_OFFSETS = (3, 4, 5, 6)
 
 
 def _reseeded(scn: Any, offset: int) -> Any:
     env = tuple(replace(e, seed=e.seed + offset) if hasattr(e, "seed") else e for e in scn.environment)
     return replace(scn, seed=scn.seed + offset, environment=env)
+
+
+def _seed_logs(ctx: dict[str, Any], offset: int) -> dict[str, Mapping[str, np.ndarray]]:
+    """Hand-shaking, rest and constant-wrench logs (thesis sensor) at a seed offset, simulated once."""
+    cache = ctx.setdefault("seed_logs", {})
+    if offset not in cache:
+        if offset == 0:
+            lg = ctx["logs"][ctx["main"]]
+            cache[offset] = {n: lg[n] for n in ("hand_shaking", "rest", "constant")}
+        else:
+            log.info("simulating the hand-shaking, rest and constant logs at seed offset %d", offset)
+            cache[offset] = {
+                n: simulate(_reseeded(ctx["scenarios"][n], offset)).signals
+                for n in ("hand_shaking", "rest", "constant")
+            }
+    return cache[offset]
 
 
 def _velocity_rows(
@@ -415,22 +433,37 @@ def _cuts(rows: Mapping[str, Mapping[str, float]], name: str) -> dict[str, float
     }
 
 
+def _validation_pass(p: Mapping[str, Any]) -> bool:
+    """Whether the contact-band observer meets every criterion on one validation log."""
+    c = p[CB]
+    return bool(
+        min(c["velocity_cut"], c["omega_cut"]) >= REDUCTION_TARGET
+        and max(
+            c["velocity_noise_vs_filtered_diff"],
+            c["omega_noise_vs_filtered_diff"],
+            c["velocity_noise_vs_raw_diff"],
+            c["omega_noise_vs_raw_diff"],
+        )
+        < 1
+        and max(p["contact_band_steady_state_rel"]) < ESTIMATE_STEADY_STATE_REL
+    )
+
+
 def _seed_study(ctx: dict[str, Any]) -> dict[str, Any]:
-    """The velocity criteria of the corrected observers on :data:`ROBUSTNESS_SEED_OFFSETS` more logs (thesis
-    sensor), with the designs unchanged: per row, the worst cut and the worst noise-floor ratio."""
-    label = ctx["main"]
-    design = ctx["contact_band_designs"][label]
-    hs, rest = ctx["scenarios"]["hand_shaking"], ctx["scenarios"]["rest"]
+    """The criteria of the corrected observers on the :data:`VALIDATION_SEED_OFFSETS` logs (thesis sensor),
+    which no design was chosen on: per row, the worst cut and noise-floor ratio, and the contact-band
+    observer's constant-wrench error."""
+    design = ctx["contact_band_designs"][ctx["main"]]
     per_seed: list[dict[str, Any]] = []
-    for off in ROBUSTNESS_SEED_OFFSETS:
-        log.info("robustness: hand shaking and rest, seed offset %d", off)
-        contact = simulate(_reseeded(hs, off)).signals
-        at_rest = simulate(_reseeded(rest, off)).signals
-        rows = _velocity_rows(ctx, contact, at_rest, design)
+    for off in VALIDATION_SEED_OFFSETS:
+        lg = _seed_logs(ctx, off)
+        rows = _velocity_rows(ctx, lg["hand_shaking"], lg["rest"], design)
+        rel = _steady_state_rel(run_contact_band(lg["constant"], design), lg["constant"])
         per_seed.append(
             {
                 "seed_offset": off,
                 "uncorrected_velocity_rms_m_s": rows["observer"]["velocity_rms_contact_m_s"],
+                "contact_band_steady_state_rel": (float(rel[:3].max()), float(rel[3:].max())),
                 **{name: _cuts(rows, name) for name in ROBUST_ROWS},
             }
         )
@@ -451,6 +484,7 @@ def _seed_study(ctx: dict[str, Any]) -> dict[str, Any]:
         }
         for name in ROBUST_ROWS
     }
+    worst[CB]["steady_state_rel_max"] = max(max(p["contact_band_steady_state_rel"]) for p in per_seed)
     return {"per_seed": per_seed, "worst": worst}
 
 
@@ -487,37 +521,43 @@ def _steady_state_rel(est: Mapping[str, np.ndarray], lc: Mapping[str, np.ndarray
 
 
 def _design_scan(ctx: dict[str, Any]) -> list[dict[str, Any]]:
-    """Velocity cut, noise-floor ratio (against the filtered difference) and constant-wrench steady-state
-    error of contact-band designs on a grid around the configured one (the study's hand-shaking, rest and
-    constant logs, thesis sensor); each part varies with the other part as configured."""
+    """Velocity cut, noise-floor ratio (against the filtered difference) and constant-wrench error of
+    contact-band designs on a grid around the configured one, each the worst over the
+    :data:`DESIGN_SEED_OFFSETS` logs (thesis sensor); each part varies with the other part as configured. The
+    design with the largest worst-case :func:`design_margin` is marked."""
     import itertools
 
     label = ctx["main"]
     base: ContactBandConfig = ctx["contact_band"]
-    logs = ctx["logs"][label]
-    contact, rest, const = logs["hand_shaking"], logs["rest"], logs["constant"]
-    baseline = _velocity_rows(ctx, contact, rest, ctx["contact_band_designs"][label])
+    logs = {off: _seed_logs(ctx, off) for off in DESIGN_SEED_OFFSETS}
+    baselines = {
+        off: _velocity_rows(ctx, lg["hand_shaking"], lg["rest"], ctx["contact_band_designs"][label])
+        for off, lg in logs.items()
+    }
     out: list[dict[str, Any]] = []
     for part, grid in DESIGN_SCAN.items():
         fields = [f for f, _ in grid]
+        key = "velocity" if part == "linear" else "omega"
         rows: list[dict[str, Any]] = []
         for values in itertools.product(*[v for _, v in grid]):
             changes: dict[str, Any] = dict(zip(fields, values, strict=True))
-            cfg = replace(base, **changes)
-            design = design_contact_band(ctx["flotor"], cfg, ctx["sensors"][label])
-            c = _cuts(_velocity_rows(ctx, contact, rest, design, baseline), CB)
-            rel = _steady_state_rel(run_contact_band(const, design), const)
-            key = "velocity" if part == "linear" else "omega"
-            ss = float(rel[:3].max() if part == "linear" else rel[3:].max())
+            design = design_contact_band(ctx["flotor"], replace(base, **changes), ctx["sensors"][label])
+            cuts, noises, errors = [], [], []
+            for off, lg in logs.items():
+                c = _cuts(_velocity_rows(ctx, lg["hand_shaking"], lg["rest"], design, baselines[off]), CB)
+                rel = _steady_state_rel(run_contact_band(lg["constant"], design), lg["constant"])
+                cuts.append(c[f"{key}_cut"])
+                noises.append(c[f"{key}_noise_vs_filtered_diff"])
+                errors.append(float(rel[:3].max() if part == "linear" else rel[3:].max()))
             rows.append(
                 {
                     "part": part,
-                    "design": dict(zip(fields, values, strict=True)),
-                    "configured": all(getattr(base, f) == v for f, v in zip(fields, values, strict=True)),
-                    "cut": c[f"{key}_cut"],
-                    "noise_vs_filtered_diff": c[f"{key}_noise_vs_filtered_diff"],
-                    "steady_state_rel": ss,
-                    "margin": design_margin(c[f"{key}_cut"], c[f"{key}_noise_vs_filtered_diff"], ss),
+                    "design": changes,
+                    "configured": all(getattr(base, f) == v for f, v in changes.items()),
+                    "cut": min(cuts),
+                    "noise_vs_filtered_diff": max(noises),
+                    "steady_state_rel": max(errors),
+                    "margin": design_margin(min(cuts), max(noises), max(errors)),
                 }
             )
         best = max(rows, key=lambda d: float(d["margin"]))
@@ -949,21 +989,21 @@ def _markdown(result: Mapping[str, Any]) -> str:
     lines += ["| " + " | ".join(r) + " |" for r in _acceptance_rows(result)]
     lines += ["", result["limits"]["text"]]
     scan, per_seed = _contact_band_rows(result)
-    if scan:
-        lines += [
-            "",
-            "## Contact-band design scan",
-            "",
-            "| part | design | configured | cut | noise/filtered | steady state | margin |",
-        ]
-        lines += ["|---" * 7 + "|"] + ["| " + " | ".join(r) + " |" for r in scan]
-        lines += [
-            "",
-            "## Further seeds",
-            "",
-            "| seed | observer | unc v mm/s | v cut | w cut | v noise | w noise |",
-        ]
-        lines += ["|---" * 7 + "|"] + ["| " + " | ".join(r) + " |" for r in per_seed]
+    for title, header, rows in (
+        (
+            "Contact-band design scan",
+            ("part", "design", "configured", "cut", "noise/filtered", "steady state", "margin"),
+            scan,
+        ),
+        (
+            "Further seeds",
+            ("seed", "observer", "unc v mm/s", "v cut", "w cut", "v noise", "w noise", "steady state"),
+            per_seed,
+        ),
+    ):
+        if rows:
+            lines += ["", f"## {title}", "", "| " + " | ".join(header) + " |", "|---" * len(header) + "|"]
+            lines += ["| " + " | ".join(r) + " |" for r in rows]
     a = result["analysis"]
     lines += ["", "## Derived vs printed error systems", ""]
     lines += [f"- {r[0]} {r[1]}: **{r[2]}**: derived - printed = {r[3]}; {r[4]}" for r in _difference_rows(a)]
@@ -1262,6 +1302,7 @@ def _contact_band_rows(result: Mapping[str, Any]) -> tuple[list[tuple[str, ...]]
             f"{p[name]['omega_cut']:.1f}x",
             f"{p[name]['velocity_noise_vs_raw_diff']:.2f}; {p[name]['velocity_noise_vs_filtered_diff']:.2f}",
             f"{p[name]['omega_noise_vs_raw_diff']:.2f}; {p[name]['omega_noise_vs_filtered_diff']:.2f}",
+            "{:.2e}; {:.2e}".format(*p["contact_band_steady_state_rel"]) if name == CB else "-",
         )
         for p in seeds["per_seed"]
         for name in ROBUST_ROWS
@@ -1278,8 +1319,10 @@ def _contact_band_blocks(result: Mapping[str, Any]) -> list[Block]:
     return [
         Block(
             "table",
-            "Contact-band observer: design scan on the study's hand-shaking, rest and constant-wrench logs "
-            "(thesis sensor; the configured values were chosen from it)",
+            "Contact-band observer: design scan, worst case over the design logs (hand shaking, rest and "
+            "constant wrench at seed offsets "
+            + ", ".join(str(o) for o in DESIGN_SEED_OFFSETS)
+            + "; thesis sensor; the configured values were chosen from it)",
             (
                 "part",
                 "design",
@@ -1293,7 +1336,9 @@ def _contact_band_blocks(result: Mapping[str, Any]) -> list[Block]:
         ),
         Block(
             "table",
-            "Corrected observers on further logs (noise and hand-shaking seeds offset; designs unchanged)",
+            "Corrected observers on the validation logs (seed offsets "
+            + ", ".join(str(o) for o in VALIDATION_SEED_OFFSETS)
+            + ", on which no design was chosen)",
             (
                 "seed offset",
                 "observer",
@@ -1302,6 +1347,7 @@ def _contact_band_blocks(result: Mapping[str, Any]) -> list[Block]:
                 "angular cut",
                 "v noise / diff (raw; filtered)",
                 "omega noise / diff (raw; filtered)",
+                "constant-wrench error (force; torque)",
             ),
             tuple(per_seed),
         ),
@@ -1333,10 +1379,32 @@ def _limits(result: Mapping[str, Any]) -> dict[str, Any]:
         w = seeds["worst"][CB]
         n_seeds = len(seeds["per_seed"])
         seed_txt = (
-            f"On {n_seeds} further logs (other noise and hand-shaking seeds, designs unchanged) its cuts are "
+            f"On the {n_seeds} validation logs (other noise and hand-shaking seeds, on which nothing was "
+            "chosen) its cuts are "
             f"{w['velocity_cut_min']:.1f}-{w['velocity_cut_max']:.1f}x (linear) and "
-            f"{w['omega_cut_min']:.0f}-{w['omega_cut_max']:.0f}x (angular), and its noise floor is at most "
-            f"{w['noise_vs_filtered_diff_max']:.2f} of the filtered difference's. "
+            f"{w['omega_cut_min']:.0f}-{w['omega_cut_max']:.0f}x (angular), its noise floor is at most "
+            f"{w['noise_vs_filtered_diff_max']:.2f} of the filtered difference's, and its constant-wrench "
+            f"error at most {w['steady_state_rel_max']:.2%}. "
+        )
+        failed = [p for p in seeds["per_seed"] if not _validation_pass(p)]
+        seed_txt += (
+            f"It fails a criterion on {len(failed)} of them: "
+            + "; ".join(
+                f"offset {p['seed_offset']} (uncorrected error {p['uncorrected_velocity_rms_m_s'] * 1e3:.1f} "
+                f"mm/s): cuts {p[CB]['velocity_cut']:.1f}x and {p[CB]['omega_cut']:.1f}x"
+                for p in failed
+            )
+            + (
+                ". Its contact is weaker than the study's own (smaller uncorrected error), and every cut "
+                "scales with the contact's amplitude. "
+                if all(
+                    p["uncorrected_velocity_rms_m_s"] < table["observer"]["velocity_rms_contact_m_s"]
+                    for p in failed
+                )
+                else ". "
+            )
+            if failed
+            else "It meets every criterion on all of them. "
         )
     else:
         seed_txt = "(The extra-seed check runs in the full study only.) "
@@ -1363,8 +1431,8 @@ def _limits(result: Mapping[str, Any]) -> dict[str, Any]:
     )
     margins = [d["margin"] for d in chosen]
     margin_txt = (
-        f"The margins are thin (the chosen designs keep {min(margins):.1%} on their tightest criterion): "
-        "the criteria are met, not comfortably. "
+        f"The margins are thin: the chosen designs keep {min(margins):.1%} on their tightest criterion over "
+        "the design logs. "
         if margins
         else ""
     )
@@ -1391,9 +1459,12 @@ def _limits(result: Mapping[str, Any]) -> dict[str, Any]:
         f"{cbc['torque_walk_N_m_per_sqrt_s']:g} N m/sqrt(s), and "
         f"reaches {cb['omega_error_reduction']:.1f}x with a noise floor "
         f"{cb['omega_noise_vs_filtered_diff']:.2f} of the filtered difference's. The band RMS and walk of "
-        "each part are the values of the design scan that keep the largest margin on the three criteria "
-        "(scan table" + scan_check + "), so those "
-        "figures are in-sample. "
+        "each part are the values of the design scan that keep the largest worst-case margin on the three "
+        "criteria over the design logs (seed offsets "
+        + ", ".join(str(o) for o in DESIGN_SEED_OFFSETS)
+        + "; scan table"
+        + scan_check
+        + "), so the figures above, on the study's own log (offset 0), are in-sample. "
         + seed_txt
         + margin_txt
         + "Why the thesis-structure observers stop short: the position noise (7.71 um per "
