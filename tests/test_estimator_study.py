@@ -64,6 +64,7 @@ CLAIMS = (
     "Orientation gains give the same poles (small-angle, J = 0.9 g m^2 I)",
     "Largest measurable torque kp/2",
     "Corrected observer gives lower noise than numerical differentiation",
+    "Corrected observer tracks the true velocity under contact",
 )
 
 
@@ -101,3 +102,4 @@ def test_quick_study_writes_table_section_and_meets_steady_state(tmp_path: Path)
     assert res["table"][cb]["force_steady_state_rel"] < 0.01
     assert res["table"][cb]["torque_steady_state_rel"] < 0.01
     assert not acc["corrected"]["output-corrected (5.92/5.93)"]["velocity_pass_10x"]
+    assert claims[CLAIMS[4]].verdict == "confirmed"

@@ -6,10 +6,17 @@ import time
 
 import numpy as np
 
+from workbench.contact_band_observer import (
+    build_contact_band_update,
+    contact_band_state,
+    design_contact_band,
+    load_contact_band_config,
+)
 from workbench.corrected_observers import build_corrected_update
 from workbench.estimator_study import MODELS
 from workbench.observers import EstimatorModel, build_estimator_update, initial_state, load_observer_config
 from workbench.rigid_body import load_flotor
+from workbench.sensor import load_sensor_file
 
 __all__ = ["bench"]
 
@@ -43,10 +50,25 @@ def bench() -> list[tuple[str, float, str]]:
     for _ in range(200):
         f(x0, P[:, 0], Q[:, 0], W[:, 0])
     t_call = (time.perf_counter() - t0) / 200
+    t0 = time.perf_counter()
+    design = design_contact_band(
+        model.flotor,
+        load_contact_band_config(MODELS / "observers.toml"),
+        load_sensor_file(MODELS / "sensors" / "thesis.toml"),
+    )
+    fb = build_contact_band_update(design)
+    t_build_b = time.perf_counter() - t0
+    runb = fb.mapaccum("bench_b", n)
+    t0 = time.perf_counter()
+    runb(contact_band_state(design, np.zeros(3), [1.0, 0, 0, 0]), P, Q, W)
+    t_runb = (time.perf_counter() - t0) / n
     return [
         ("observers.build_estimator_update", t_build, "s"),
         ("observers.build_corrected_update", t_build_c, "s"),
         ("observers.estimator_update_per_sample_mapaccum", t_run * 1e6, "us"),
         ("observers.corrected_update_per_sample_mapaccum", t_runc * 1e6, "us"),
         ("observers.estimator_update_single_call", t_call * 1e6, "us"),
+        ("observers.contact_band_design_and_build", t_build_b, "s"),
+        ("observers.contact_band_update_per_sample_mapaccum", t_runb * 1e6, "us"),
+        ("observers.contact_band_vs_estimator_update_per_sample", t_runb / t_run, "ratio"),
     ]

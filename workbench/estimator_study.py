@@ -71,7 +71,12 @@ from workbench.report_section import Block, Claim, Section, Verdict, file_sha256
 from workbench.rigid_body import load_flotor
 from workbench.sensor import load_sensor_file
 from workbench.simulate import load_scenario, simulate
-from workbench.tolerances import ESTIMATE_STEADY_STATE_REL, SETTLING_BAND_REL
+from workbench.tolerances import (
+    ESTIMATE_STEADY_STATE_REL,
+    SETTLING_BAND_REL,
+    TRACKING_CUT,
+    TRACKING_VS_DIFFERENTIATION,
+)
 
 __all__ = ["load_sensor_file", "main", "run_study", "settling_time"]
 
@@ -1099,7 +1104,28 @@ def _claims(result: Mapping[str, Any]) -> list[Claim]:
         for n, v in noise.items()
     )
     same = a["torque_gains_for_same_poles"]
+    tab = result["table"]
+    unc, oc, ic, raw_d = tab["observer"], tab["output-corrected (5.92/5.93)"], tab[IC], tab[ND_RAW]
+    kinds = (("velocity_rms_contact_m_s", 1e3, "mm/s"), ("omega_rms_contact_rad_s", 1e3, "mrad/s"))
+    tracks = all(
+        oc[k] < unc[k] / TRACKING_CUT and oc[k] <= TRACKING_VS_DIFFERENTIATION * raw_d[k] for k, _, _ in kinds
+    )
+    tracking_txt = "; ".join(
+        f"{'v' if k.startswith('velocity') else 'omega'}: uncorrected {unc[k] * f:.2f}, output-corrected "
+        f"{oc[k] * f:.2f}, input-corrected {ic[k] * f:.2f}, raw differentiation {raw_d[k] * f:.2f} {u}"
+        for k, f, u in kinds
+    )
     return [
+        Claim(
+            "Corrected observer tracks the true velocity under contact",
+            "Figs 5.22, 5.24 (Sections 5.1, 5.2)",
+            "RMS velocity errors under hand shaking, thesis sensor: " + tracking_txt,
+            "confirmed" if tracks else "partly confirmed",
+            f"read as: the output-corrected error is below 1/{TRACKING_CUT:g} of the uncorrected one and "
+            f"within {TRACKING_VS_DIFFERENTIATION:g}x of raw numerical differentiation's, on both axes (the "
+            "thesis compares the traces by eye); the uncorrected observer's 'serious discrepancies' are its "
+            "bias kv f/(m kp) under contact",
+        ),
         Claim(
             "Force estimator poles at -200 +- 100i",
             "s = -200 +- 100i (Section 3.5)",

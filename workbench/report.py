@@ -56,6 +56,11 @@ THESIS_CLAIMS: tuple[tuple[str, str, str], ...] = (
         "estimators",
     ),
     ("Largest measurable torque kp/2", "|J tau_env| < kp/2 (3.31)", "estimators"),
+    (
+        "Corrected observer tracks the true velocity under contact",
+        "Figs 5.22, 5.24 (Sections 5.1, 5.2)",
+        "estimators",
+    ),
     ("Corrected observer gives lower noise than numerical differentiation", "Figs 5.22, 5.24", "estimators"),
     ("Force estimator globally exponentially stable (cross-term V2)", "Section 4.2, (4.38)-(4.41)", "proofs"),
     ("One-degree-of-freedom torque estimator converges (Theorem 2)", "Section 4.3.1", "proofs"),

@@ -80,3 +80,10 @@ CODEGEN_SINGLE_CLOSED_LOOP_POSITION_ABS: Final = 3.05e-7
 # -- workbench.torque_atlas (appended) ---------------------------------------------------------------------
 #: Atlas: distance (scaled units) from an unstable equilibrium at which a simulated state counts as converged.
 ATLAS_CONVERGED_DISTANCE: Final = 1e-3
+
+# -- workbench.estimator_study, the Figs 5.22/5.24 reading (appended) -----------------------------------
+#: "The corrected velocity observer tracks the true velocity": its RMS error under contact below
+#: 1/TRACKING_CUT of the uncorrected observer's, and at most TRACKING_VS_DIFFERENTIATION times that of raw
+#: numerical differentiation (the thesis compares the traces by eye).
+TRACKING_CUT: Final = 3.0
+TRACKING_VS_DIFFERENTIATION: Final = 1.5
