@@ -286,3 +286,117 @@ def test_bad_configuration_names_the_field(tmp_path: Path) -> None:
                 SensorModel(position_noise_m=1e-6, attitude_noise_rad=1e-6),
             ),
         )
+
+
+def offset_body(f: FlotorParams, c: np.ndarray) -> FlotorParams:
+    """``f``'s mass and inertia about the centre of mass, with the centre of mass moved to ``c`` (m, body)."""
+    cx = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
+    return FlotorParams.create(f.mass, c, f.inertia_com - f.mass * cx @ cx, name=f"{f.name} (offset)")
+
+
+Q0 = np.r_[np.cos(0.35), np.sin(0.35) * np.array([1.0, 1.0, 0.0]) / np.sqrt(2)]  # 40 deg about (1, 1, 0)
+C_OFFSET = np.array([0.01, -0.02, 0.015])
+
+
+def test_constant_wrench_at_a_rotated_attitude_with_an_offset_centre(
+    flotor: FlotorParams, config: ContactBandConfig, sensor: SensorModel
+) -> None:
+    """The wrench estimate is in body coordinates about the origin (the centre of mass 2.7 cm away)."""
+    fl = offset_body(flotor, C_OFFSET)
+    c = fl.com
+    R = batch_rotation_matrices(Q0[None])[0]
+    f_env, t_env_o = np.array([1.0, -0.5, 2.0]), np.array([2e-3, -1e-3, 1.5e-3])  # body, about the origin
+    f_g = R.T @ (fl.mass * G)  # gravity in body coordinates, acting at the centre of mass
+    f_app = -f_env - f_g
+    t_app = -t_env_o - np.cross(c, f_g)
+    n = 10000
+    log = {
+        "position_measured": np.tile([0.001, -0.002, 0.003], (n, 1)),
+        "attitude_measured": np.tile(Q0, (n, 1)),
+        "wrench_applied": np.tile(np.r_[f_app, t_app], (n, 1)),
+    }
+    out = run_contact_band(log, design_contact_band(fl, config, sensor))
+    np.testing.assert_allclose(out["wrench_est"][-1], np.r_[f_env, t_env_o], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(out["velocity"][-1], 0.0, atol=1e-9)
+
+
+def test_origin_velocity_of_a_spinning_body_with_an_offset_centre(
+    flotor: FlotorParams, config: ContactBandConfig, sensor: SensorModel
+) -> None:
+    """Centre of mass fixed, body spinning steadily about a principal axis: the origin moves at
+    -omega x R c."""
+    fl = offset_body(flotor, C_OFFSET)
+    _, V = np.linalg.eigh(fl.inertia_com)
+    w_b = 2.0 * V[:, 0]  # steady spin about a principal axis (no gyroscopic torque), rad/s
+    # the observer starts at rest; its walk states settle with a time constant of about 0.8 s
+    t = np.arange(0, 6.0, DT)
+    Q = np.array([[np.cos(0.5 * a), *(np.sin(0.5 * a) * V[:, 0])] for a in 2.0 * t])  # q = exp(w t)
+    Rs = batch_rotation_matrices(Q)
+    rc = np.einsum("kij,j->ki", Rs, fl.com)
+    f_app = np.einsum("kji,j->ki", Rs, -fl.mass * G)  # through the centre of mass, body coordinates
+    W = np.hstack([f_app, np.cross(fl.com, f_app)])
+    log = {"position_measured": -rc, "attitude_measured": Q, "wrench_applied": W}
+    quiet = SensorModel(
+        position_noise_m=sensor.position_noise_m, attitude_noise_rad=sensor.attitude_noise_rad
+    )
+    out = run_contact_band(log, design_contact_band(fl, config, quiet))
+    late = t >= 5.5
+    w_I = np.einsum("kij,j->ki", Rs, w_b)
+    v_origin = -np.cross(w_I, rc)
+    np.testing.assert_allclose(out["omega_body"][late], np.tile(w_b, (late.sum(), 1)), atol=1e-6)
+    np.testing.assert_allclose(out["velocity"][late], v_origin[late], atol=1e-6)
+    assert np.abs(v_origin[late]).max() > 1e-2  # the lever arm is what is being checked
+    assert np.abs(out["wrench_est"][late]).max() < 1e-4
+
+
+def test_attitude_part_is_the_linear_design_at_small_angles(
+    flotor: FlotorParams, config: ContactBandConfig, sensor: SensorModel, rng: np.random.Generator
+) -> None:
+    """Small excursions about a rotated attitude: the nonlinear realisation equals the per-axis linear filter
+    of the angular design (inertial rotation vector in, inertial angular velocity and J_I alpha out)."""
+    from workbench.quaternion import batch_exp, batch_multiply
+
+    d = design_contact_band(flotor, config, sensor)
+    n = 600
+    phi = rng.normal(0, 2e-7, (n, 3)).cumsum(axis=0)  # inertial rotation vectors, rad
+    Q = batch_multiply(batch_exp(phi), np.tile(Q0, (n, 1)))
+    W = np.zeros((n, 6))
+    W[:, :3] = np.einsum("kji,j->ki", batch_rotation_matrices(Q), -flotor.mass * G)
+    out = run_contact_band(
+        {"position_measured": np.zeros((n, 3)), "attitude_measured": Q, "wrench_applied": W}, d
+    )
+    A = d.angular
+    z = np.zeros((3, A.n))
+    z[:, 0] = phi[0]
+    w_ref, tau_ref = np.zeros((n, 3)), np.zeros((n, 3))
+    Rs = batch_rotation_matrices(Q)
+    for k in range(n):
+        z = z @ A.Ad.T
+        z = z + np.outer(phi[k] - z[:, 0], A.K)
+        w_ref[k] = Rs[k].T @ z[:, 1]
+        tau_ref[k] = flotor.inertia_com @ Rs[k].T @ (z @ A.C_f)  # R^T J_I alpha = J R^T alpha
+    np.testing.assert_allclose(out["omega_body"], w_ref, rtol=0, atol=1e-3 * np.abs(w_ref).max())
+    np.testing.assert_allclose(out["wrench_est"][:, 3:], tau_ref, rtol=0, atol=1e-3 * np.abs(tau_ref).max())
+
+
+def test_bad_attitude_and_a_late_first_valid_row(
+    flotor: FlotorParams, config: ContactBandConfig, sensor: SensorModel
+) -> None:
+    """An all-zero quaternion is a fault, not NaN; rows before the first valid one are flagged and carry no
+    blind prediction: the run from there equals a run of the log cut at that row."""
+    d = design_contact_band(flotor, config, sensor)
+    n = 300
+    rng = np.random.default_rng(3)
+    P = rng.normal(0, 1e-5, (n, 3))
+    Q = np.tile([1.0, 0, 0, 0], (n, 1))
+    W = np.tile(np.r_[0.2, 0, 0, 0, 0, 0] - np.r_[flotor.mass * G, 0, 0, 0], (n, 1))
+    Q[150] = 0.0
+    P[:40] = np.nan
+    full = run_contact_band({"position_measured": P, "attitude_measured": Q, "wrench_applied": W}, d)
+    cut = run_contact_band(
+        {"position_measured": P[40:], "attitude_measured": Q[40:], "wrench_applied": W[40:]}, d
+    )
+    assert set(np.nonzero(full["flags"][:, 0])[0]) == {*range(40), 150}
+    for key in ("wrench_est", "velocity", "omega_body", "state_after"):
+        assert np.all(np.isfinite(full[key])), key
+        np.testing.assert_array_equal(full[key][40:], cut[key])

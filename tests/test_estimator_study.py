@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -102,4 +103,54 @@ def test_quick_study_writes_table_section_and_meets_steady_state(tmp_path: Path)
     assert res["table"][cb]["force_steady_state_rel"] < 0.01
     assert res["table"][cb]["torque_steady_state_rel"] < 0.01
     assert not acc["corrected"]["output-corrected (5.92/5.93)"]["velocity_pass_10x"]
-    assert claims[CLAIMS[4]].verdict == "confirmed"
+    # output and input correction track far better than the uncorrected observer, but the angular error of
+    # each stays above raw differentiation's (1.1-2x)
+    assert claims[CLAIMS[4]].verdict == "partly confirmed"
+
+
+@pytest.mark.slow
+def test_design_scan_and_validation_score_what_they_say(monkeypatch: pytest.MonkeyPatch) -> None:
+    """On a two-point grid and one design/validation seed each: the scan's worst case is over the design
+    logs, exactly one design per part is marked, the validation logs are others, and the verdicts follow the
+    figures."""
+    import workbench.estimator_study as est
+
+    monkeypatch.setattr(est, "DESIGN_SEED_OFFSETS", (0, 1))
+    monkeypatch.setattr(est, "VALIDATION_SEED_OFFSETS", (2,))
+    monkeypatch.setattr(
+        est,
+        "DESIGN_SCAN",
+        {
+            "linear": (("force_rms_N", (0.5, 2.0)),),
+            "angular": (("torque_rms_N_m", (7e-5, 1e-2)),),
+        },
+    )
+    ctx = est._load(quick=True)
+    scan = est._design_scan(ctx)
+    assert [d["part"] for d in scan] == ["linear", "linear", "angular", "angular"]
+    for part in ("linear", "angular"):
+        rows = [d for d in scan if d["part"] == part]
+        assert sum(d["best_margin"] for d in rows) == 1
+        best = max(rows, key=lambda d: d["margin"])
+        assert best["best_margin"]
+    # the worst case over the design logs, recomputed independently for one design
+    d = scan[1]
+    design = est.design_contact_band(
+        ctx["flotor"], replace(ctx["contact_band"], force_rms_N=2.0), ctx["sensors"]["thesis"]
+    )
+    cuts = []
+    for off in (0, 1):
+        lg = est._seed_logs(ctx, off)
+        rows = est._velocity_rows(ctx, lg["hand_shaking"], lg["rest"], design)
+        cuts.append(rows["observer"]["velocity_rms_contact_m_s"] / rows[est.CB]["velocity_rms_contact_m_s"])
+    assert d["cut"] == pytest.approx(min(cuts), rel=1e-12)
+    assert d["margin"] == est.design_margin(d["cut"], d["noise_vs_filtered_diff"], d["steady_state_rel"])
+    # the task's RMS widens the angular filter: a large cut and a noise floor above the filtered difference
+    wide = scan[3]
+    assert wide["cut"] > 30 and wide["noise_vs_filtered_diff"] > 1 and not wide["best_margin"]
+    seeds = est._seed_study(ctx)
+    (p,) = seeds["per_seed"]
+    assert p["seed_offset"] == 2 and 2 not in est.DESIGN_SEED_OFFSETS
+    assert est._validation_pass(p) == (not est._validation_failures(p))
+    worst = seeds["worst"][est.CB]
+    assert worst["velocity_cut_min"] == p[est.CB]["velocity_cut"]

@@ -51,7 +51,15 @@ import scipy.linalg
 import scipy.signal
 
 from workbench.model_files import ModelFileError, get_float, get_int, read_toml, require_keys
-from workbench.observers import _cf4, _mapaccum, all_finite, cached_function, select
+from workbench.observers import (
+    _cf4,
+    all_finite,
+    cached_function,
+    first_valid_row,
+    run_from_row,
+    select,
+    valid_attitude,
+)
 from workbench.quaternion import quat_conjugate, quat_exp, quat_log, quat_multiply, rotation_matrix
 from workbench.rigid_body import FlotorParams, inv3
 from workbench.sensor import SensorModel
@@ -357,7 +365,7 @@ def build_contact_band_update(design: ContactBandDesign, name: str = "contact_ba
     x = ca.SX.sym("state", sum(n for _, n in layout))
     p, q, w = ca.SX.sym("position", 3), ca.SX.sym("attitude", 4), ca.SX.sym("wrench", 6)
     st = _split(x, layout)
-    ok = all_finite(p, q, w)
+    ok = ca.logic_and(all_finite(p, q, w), valid_attitude(q))
     q_al = ca.if_else(ca.dot(q, st["q_last"]) < 0, -1, 1) * q
     q_m = select(ok, q_al / ca.norm_2(q_al + (1 - ok)), st["q_last"])
     R = rotation_matrix(q_m)
@@ -445,12 +453,7 @@ def run_contact_band(signals: Mapping[str, np.ndarray], design: ContactBandDesig
             f"run_contact_band: expected (N,3), (N,4), (N,6), got {P.shape}, {Q.shape}, {W.shape}"
         )
     fun = cached_function(_design_key(design), lambda: build_contact_band_update(design))
-    good = np.all(np.isfinite(P), axis=1) & np.all(np.isfinite(Q), axis=1)
-    if not good.any():
-        raise ValueError("run_contact_band: no finite measurement in the log")
-    k0 = int(np.argmax(good))
-    x0 = contact_band_state(design, P[k0], Q[k0], W[k0] if np.all(np.isfinite(W[k0])) else None)
-    res = _mapaccum(fun, n)(x0, P.T, Q.T, W.T)
-    out = {nm: np.array(res[i]).T for i, nm in enumerate(fun.name_out()) if nm != "state_next"}
-    out["state_after"] = np.array(res[0]).T
+    k0 = first_valid_row(P, Q, W, "run_contact_band")
+    out = run_from_row(fun, contact_band_state(design, P[k0], Q[k0], W[k0]), P, Q, W, k0)
+    out["state_after"] = out.pop("state_next")
     return out

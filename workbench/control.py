@@ -91,6 +91,7 @@ from workbench.observers import (
     build_wrench_setter,
     load_observer_config,
     select,
+    valid_attitude,
 )
 from workbench.observers import initial_state as observer_initial_state
 from workbench.plant import N_STATE, rk4_substep
@@ -787,7 +788,7 @@ def build_rcc_step(
     prm = ca.SX.sym("params", N_PARAMS)
     started = s[0]
     st = s[1:]
-    ok = all_finite(p, q)
+    ok = ca.logic_and(all_finite(p, q), valid_attitude(q))
     # A comparison, not ``1 - started``: if_else takes any non-zero condition as true, so a started flag
     # off 1 by rounding (e.g. in an equilibrium search) must not re-select the first-update branch.
     first = started < 0.5

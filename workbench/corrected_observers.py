@@ -28,13 +28,14 @@ from workbench.observers import (
     TORQUE_STATE,
     EstimatorModel,
     _assemble_outputs,
-    _mapaccum,
     _size,
     build_force_update,
     build_torque_update,
     cached_function,
+    first_valid_row,
     initial_state,
     model_key,
+    run_from_row,
 )
 from workbench.quaternion import rotation_matrix
 from workbench.rigid_body import inv3
@@ -182,9 +183,8 @@ def run_corrected(
         ("corrected_update", *model_key(model), sign_mode),
         lambda: build_corrected_update(model, sign_mode=sign_mode),
     )
-    k0 = int(np.argmax(np.all(np.isfinite(P), axis=1) & np.all(np.isfinite(Q), axis=1)))
+    k0 = first_valid_row(P, Q, W, "run_corrected")
     x1 = initial_state(model, P[k0], Q[k0], W[k0])
-    res = _mapaccum(fun, n)(np.concatenate([x1, x1]), P.T, Q.T, W.T)
-    out = {name: np.array(res[i]).T for i, name in enumerate(fun.name_out()) if name != "state_next"}
-    out["state_after"] = np.array(res[0]).T
+    out = run_from_row(fun, np.concatenate([x1, x1]), P, Q, W, k0)
+    out["state_after"] = out.pop("state_next")
     return out

@@ -71,12 +71,7 @@ from workbench.report_section import Block, Claim, Section, Verdict, file_sha256
 from workbench.rigid_body import load_flotor
 from workbench.sensor import load_sensor_file
 from workbench.simulate import load_scenario, simulate
-from workbench.tolerances import (
-    ESTIMATE_STEADY_STATE_REL,
-    SETTLING_BAND_REL,
-    TRACKING_CUT,
-    TRACKING_VS_DIFFERENTIATION,
-)
+from workbench.tolerances import ESTIMATE_STEADY_STATE_REL, SETTLING_BAND_REL
 
 __all__ = ["load_sensor_file", "main", "run_study", "settling_time"]
 
@@ -438,20 +433,31 @@ def _cuts(rows: Mapping[str, Mapping[str, float]], name: str) -> dict[str, float
     }
 
 
+def _validation_failures(p: Mapping[str, Any]) -> list[str]:
+    """The criteria the contact-band observer misses on one validation log, each with its figure."""
+    c = p[CB]
+    out = [
+        f"{kind} cut {c[f'{key}_cut']:.1f}x"
+        for kind, key in (("linear", "velocity"), ("angular", "omega"))
+        if c[f"{key}_cut"] < REDUCTION_TARGET
+    ]
+    out += [
+        f"{key} noise {c[f'{key}_noise_vs_{ref}_diff']:.2f} of {ref} differentiation's"
+        for key in ("velocity", "omega")
+        for ref in ("raw", "filtered")
+        if c[f"{key}_noise_vs_{ref}_diff"] >= 1
+    ]
+    out += [
+        f"constant-{kind} error {v:.2%}"
+        for kind, v in zip(("force", "torque"), p["contact_band_steady_state_rel"], strict=True)
+        if v >= ESTIMATE_STEADY_STATE_REL
+    ]
+    return out
+
+
 def _validation_pass(p: Mapping[str, Any]) -> bool:
     """Whether the contact-band observer meets every criterion on one validation log."""
-    c = p[CB]
-    return bool(
-        min(c["velocity_cut"], c["omega_cut"]) >= REDUCTION_TARGET
-        and max(
-            c["velocity_noise_vs_filtered_diff"],
-            c["omega_noise_vs_filtered_diff"],
-            c["velocity_noise_vs_raw_diff"],
-            c["omega_noise_vs_raw_diff"],
-        )
-        < 1
-        and max(p["contact_band_steady_state_rel"]) < ESTIMATE_STEADY_STATE_REL
-    )
+    return not _validation_failures(p)
 
 
 def _seed_study(ctx: dict[str, Any]) -> dict[str, Any]:
@@ -1105,27 +1111,44 @@ def _claims(result: Mapping[str, Any]) -> list[Claim]:
     )
     same = a["torque_gains_for_same_poles"]
     tab = result["table"]
-    unc, oc, ic, raw_d = tab["observer"], tab["output-corrected (5.92/5.93)"], tab[IC], tab[ND_RAW]
-    kinds = (("velocity_rms_contact_m_s", 1e3, "mm/s"), ("omega_rms_contact_rad_s", 1e3, "mrad/s"))
-    tracks = all(
-        oc[k] < unc[k] / TRACKING_CUT and oc[k] <= TRACKING_VS_DIFFERENTIATION * raw_d[k] for k, _, _ in kinds
+    unc, raw_d = tab["observer"], tab[ND_RAW]
+    kinds = (
+        ("velocity_rms_contact_m_s", 1e3, "mm/s", "v"),
+        ("omega_rms_contact_rad_s", 1e3, "mrad/s", "omega"),
+    )
+    thesis_corrected = ("output-corrected (5.92/5.93)", IC_THESIS, IC)
+    better = [tab[n][k] < unc[k] for n in thesis_corrected for k, *_ in kinds]
+    as_diff = [tab[n][k] <= raw_d[k] for n in thesis_corrected for k, *_ in kinds]
+    tracking_verdict: Verdict = (
+        "confirmed"
+        if all(better) and all(as_diff)
+        else ("refuted" if not any(better) else "partly confirmed")
     )
     tracking_txt = "; ".join(
-        f"{'v' if k.startswith('velocity') else 'omega'}: uncorrected {unc[k] * f:.2f}, output-corrected "
-        f"{oc[k] * f:.2f}, input-corrected {ic[k] * f:.2f}, raw differentiation {raw_d[k] * f:.2f} {u}"
-        for k, f, u in kinds
+        f"{sym}: uncorrected {unc[k] * f:.2f}, raw differentiation {raw_d[k] * f:.2f}, "
+        + ", ".join(f"{n} {tab[n][k] * f:.2f}" for n in thesis_corrected)
+        + f" {u}"
+        for k, f, u, sym in kinds
+    )
+    worse = [
+        f"{n} ({sym} {tab[n][k] / raw_d[k]:.2f}x)"
+        for n in thesis_corrected
+        for k, _, _, sym in kinds
+        if tab[n][k] > raw_d[k]
+    ]
+    tracking = Claim(
+        "Corrected observer tracks the true velocity under contact",
+        "Figs 5.22, 5.24 (Sections 5.1, 5.2)",
+        "RMS velocity errors under hand shaking, thesis sensor: " + tracking_txt,
+        tracking_verdict,
+        "read as the thesis's comparison: every corrected observer (output correction, input correction "
+        "with both second observers) below the uncorrected observer's error and at most raw numerical "
+        "differentiation's, on both axes; "
+        + (f"worse than raw differentiation: {', '.join(worse)}" if worse else "all are")
+        + ". The uncorrected observer's 'serious discrepancies' are its bias kv f/(m kp) under contact",
     )
     return [
-        Claim(
-            "Corrected observer tracks the true velocity under contact",
-            "Figs 5.22, 5.24 (Sections 5.1, 5.2)",
-            "RMS velocity errors under hand shaking, thesis sensor: " + tracking_txt,
-            "confirmed" if tracks else "partly confirmed",
-            f"read as: the output-corrected error is below 1/{TRACKING_CUT:g} of the uncorrected one and "
-            f"within {TRACKING_VS_DIFFERENTIATION:g}x of raw numerical differentiation's, on both axes (the "
-            "thesis compares the traces by eye); the uncorrected observer's 'serious discrepancies' are its "
-            "bias kv f/(m kp) under contact",
-        ),
+        tracking,
         Claim(
             "Force estimator poles at -200 +- 100i",
             "s = -200 +- 100i (Section 3.5)",
@@ -1348,7 +1371,12 @@ def _contact_band_blocks(result: Mapping[str, Any]) -> list[Block]:
             "Contact-band observer: design scan, worst case over the design logs (hand shaking, rest and "
             "constant wrench at seed offsets "
             + ", ".join(str(o) for o in DESIGN_SEED_OFFSETS)
-            + "; thesis sensor; the configured values were chosen from it)",
+            + "; thesis sensor; "
+            + (
+                "the configured values are its choice)"
+                if all(d["configured"] for d in result["design_scan"] if d["best_margin"])
+                else "WARNING: the configured values are not its choice)"
+            ),
             (
                 "part",
                 "design",
@@ -1417,7 +1445,7 @@ def _limits(result: Mapping[str, Any]) -> dict[str, Any]:
             f"It fails a criterion on {len(failed)} of them: "
             + "; ".join(
                 f"offset {p['seed_offset']} (uncorrected error {p['uncorrected_velocity_rms_m_s'] * 1e3:.1f} "
-                f"mm/s): cuts {p[CB]['velocity_cut']:.1f}x and {p[CB]['omega_cut']:.1f}x"
+                f"mm/s): {', '.join(_validation_failures(p))}"
                 for p in failed
             )
             + (
@@ -1455,6 +1483,17 @@ def _limits(result: Mapping[str, Any]) -> dict[str, Any]:
         if task
         else ""
     )
+    task = result["config"]["task"]
+    sixteen = result["acceptance"].get("16-bit")
+    sixteen_txt = ""
+    if sixteen is not None:
+        oc16 = sixteen["corrected"]["output-corrected (5.92/5.93)"]
+        noise16 = result["sensor_models"]["16-bit"]["position_noise_m"] * 1e6
+        sixteen_txt = (
+            f"With less position noise (the 16-bit column, {noise16:.2g} um) the thesis's output correction "
+            f"cuts the linear error {oc16['velocity_error_reduction']:.1f}x. "
+        )
+    att_noise_urad = result["sensor_models"]["thesis"]["attitude_noise_rad"] * 1e6
     margins = [d["margin"] for d in chosen]
     margin_txt = (
         f"The margins are thin: the chosen designs keep {min(margins):.1%} on their tightest criterion over "
@@ -1474,13 +1513,16 @@ def _limits(result: Mapping[str, Any]) -> dict[str, Any]:
         "observers.toml; not in the thesis) is a steady-state Kalman filter in which the environment wrench "
         "is a constant part (a random walk: the integrator that removes the bias under a constant wrench) "
         "plus white noise through a Butterworth low-pass of order "
-        f"{cbc['order']} at {cbc['cutoff_hz']:g} Hz, the task's band edge: it knows the contact's band, "
+        f"{cbc['order']} at {cbc['cutoff_hz']:g} Hz (the task's band is {task['f_low_hz']:g}-"
+        f"{task['f_high_hz']:g} Hz): it knows the contact's band, "
         "which the thesis's estimator does not, and its velocity is corrected by its own wrench estimate "
         "(input correction in one observer). Its linear "
-        f"design assumes {cbc['force_rms_N']:g} N RMS (the task declares 1 N) and a constant part walking at "
+        f"design assumes {cbc['force_rms_N']:g} N RMS (the task declares {task['force_rms_N']:g} N) and a "
+        "constant part walking at "
         f"{cbc['force_walk_N_per_sqrt_s']:g} N/sqrt(s), and reaches {cb['velocity_error_reduction']:.1f}x "
         f"with a noise floor {cb['velocity_noise_vs_filtered_diff']:.2f} of the filtered difference's; its "
-        f"angular design assumes {cbc['torque_rms_N_m']:g} N m (the task declares 0.01 N m{task_txt}) and a "
+        f"angular design assumes {cbc['torque_rms_N_m']:g} N m (the task declares "
+        f"{task['torque_rms_N_m']:g} N m{task_txt}) and a "
         "walk of "
         f"{cbc['torque_walk_N_m_per_sqrt_s']:g} N m/sqrt(s), and "
         f"reaches {cb['omega_error_reduction']:.1f}x with a noise floor "
@@ -1493,8 +1535,9 @@ def _limits(result: Mapping[str, Any]) -> dict[str, Any]:
         + "), so the figures above, on the study's own log (offset 0), are in-sample. "
         + seed_txt
         + margin_txt
-        + "Why the thesis-structure observers stop short: the position noise (7.71 um per "
-        "axis): at rest the corrected "
+        + "Why the thesis-structure observers stop short: the position noise "
+        f"({result['sensor_models']['thesis']['position_noise_m'] * 1e6:.3g} um per axis): at rest the "
+        "corrected "
         f"velocities already carry {ic['velocity_noise_m_s'] * 1e3:.2f} mm/s (input-corrected) and "
         f"{tuned['velocity_noise_m_s'] * 1e3:.2f} mm/s (tuned output-corrected) of noise, against the "
         f"{table['observer']['velocity_rms_contact_m_s'] * 1e3:.1f} mm/s error of the uncorrected observer "
@@ -1506,14 +1549,29 @@ def _limits(result: Mapping[str, Any]) -> dict[str, Any]:
         "and the designed second observer (kp2/kv2 large, cut ~ kp2/(kv2 omega)) trades the remaining error "
         "against that floor. A Kalman filter with a random-walk wrench does no better (its row): without the "
         "band it must keep a wide bandwidth. The uncorrected error grows with the contact force (it is "
-        "about kv f/(m kp) = 0.016 (m/s)/N) while the corrected errors are set by the noise, so every cut "
-        "scales with the contact's amplitude: the 10x figure is a statement about this task and sensor. "
-        "Less position noise also reaches it: the 16-bit column (1 um) passes the linear output-corrected "
-        "cut with the thesis gains. "
-        "With this sensor's small attitude noise (0.77 urad) raw differentiation of the attitude is itself "
+        f"about kv f/(m kp) = {task['bias_m_s_per_N']:.3f} (m/s)/N) while the corrected errors are set by "
+        "the noise, so every cut scales with the contact's amplitude: the 10x figure is a statement about "
+        "this task and sensor. "
+        + sixteen_txt
+        + f"With this sensor's small attitude noise ({att_noise_urad:.2g} urad) raw differentiation of the "
+        "attitude is itself "
         f"accurate under contact ({table[ND_RAW]['omega_rms_contact_rad_s'] * 1e3:.2f} mrad/s RMS error)."
     )
     return {"fails": fails, "passes": passes, "text": text}
+
+
+def _task(ctx: Mapping[str, Any]) -> dict[str, float]:
+    """What the hand-shaking scenario declares (RMS per axis, band) and the uncorrected observer's bias per
+    newton of contact force, kv / (m kp) ((3.27) through (5.92))."""
+    (hs,) = [e for e in ctx["scenarios"]["hand_shaking"].environment if hasattr(e, "f_high_hz")]
+    g = ctx["cfg"].gains
+    return {
+        "force_rms_N": float(hs.rms[0]),
+        "torque_rms_N_m": float(hs.rms[3]),
+        "f_low_hz": float(hs.f_low_hz),
+        "f_high_hz": float(hs.f_high_hz),
+        "bias_m_s_per_N": g.kv_force / (ctx["flotor"].mass * g.kp_force),
+    }
 
 
 def run_study(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
@@ -1585,6 +1643,7 @@ def run_study(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
             "gains": gains(cfg.gains),
             "second": gains(cfg.second_gains),
             "tuned": gains(ctx["tuned"]),
+            "task": _task(ctx),
             "contact_band": {
                 "order": ctx["contact_band"].order,
                 "cutoff_hz": ctx["contact_band"].cutoff_hz,

@@ -37,7 +37,8 @@ over ``[t_k, t_(k+1))``):
 
 Bad input: non-positive gains raise ``ValueError``; a torque beyond the estimator's range (``|J tau| >=
 kp/2``, i.e. ``|e| -> 1``) raises the ``saturation`` flag once ``|e| >= saturation_fraction``; a non-finite
-measurement or wrench raises the ``fault`` flag, and the update then uses a pseudo-measurement that
+measurement or wrench, or an attitude quaternion whose norm is far from 1 (:func:`valid_attitude`), raises the
+``fault`` flag, and the update then uses a pseudo-measurement that
 reproduces the last error (``x_hat + x_err_last``, ``e_last (x) q_hat``) and the last valid wrench, so the
 estimates are held and NaN never enters the state.
 """
@@ -57,6 +58,7 @@ import scipy.linalg
 from workbench.model_files import ModelFileError, get_float, get_int, get_str, read_toml, require_keys
 from workbench.quaternion import quat_conjugate, quat_exp, quat_log, quat_multiply, rotation_matrix
 from workbench.rigid_body import FlotorParams, inv3
+from workbench.tolerances import ATTITUDE_NORM_MAX, ATTITUDE_NORM_MIN
 from workbench.units import GRAVITY
 
 __all__ = [
@@ -71,14 +73,17 @@ __all__ = [
     "build_torque_update",
     "build_wrench_setter",
     "cached_function",
+    "first_valid_row",
     "force_discretisation",
     "force_observer_ode",
     "initial_state",
     "load_observer_config",
     "model_key",
     "run_estimator",
+    "run_from_row",
     "torque_observer_ode",
     "unpack_state",
+    "valid_attitude",
 ]
 
 log = logging.getLogger(__name__)
@@ -403,6 +408,13 @@ def all_finite(*xs: Any) -> Any:
     return ok
 
 
+def valid_attitude(q: Any) -> Any:
+    """Symbolic flag (1/0): the quaternion's norm is within [ATTITUDE_NORM_MIN, ATTITUDE_NORM_MAX] (so that
+    normalising it is safe; false for NaN and for an all-zero row)."""
+    n2 = ca.dot(q, q)
+    return ca.logic_and(n2 >= ATTITUDE_NORM_MIN**2, n2 <= ATTITUDE_NORM_MAX**2)
+
+
 def select(c: Any, a: Any, b: Any) -> Any:
     """Entrywise ``a if c else b`` for columns (``if_else`` per entry, so a NaN branch cannot leak)."""
     return ca.vertcat(*[ca.if_else(c, a[i], b[i]) for i in range(a.numel())])
@@ -446,7 +458,7 @@ def build_force_update(
     w = ca.SX.sym("wrench", 6)
     extra = ca.SX.sym("extra_force", 3)
     st = unpack_state(x, FORCE_STATE)
-    ok = all_finite(p, q, w, extra)
+    ok = ca.logic_and(all_finite(p, q, w, extra), valid_attitude(q))
     q_al = ca.if_else(ca.dot(q, st["q_last"]) < 0, -1, 1) * q
     q_use = select(ok, q_al / ca.norm_2(q_al + (1 - ok)), st["q_last"])
     R = rotation_matrix(q_use)
@@ -542,7 +554,7 @@ def build_torque_update(
     w = ca.SX.sym("wrench", 6)
     extra = ca.SX.sym("extra_torque", 3)
     st = unpack_state(x, TORQUE_STATE)
-    ok = all_finite(q, w, extra)
+    ok = ca.logic_and(all_finite(q, w, extra), valid_attitude(q))
     q_al = ca.if_else(ca.dot(q, st["q_prev"]) < 0, -1, 1) * q
     q_end = select(ok, q_al / ca.norm_2(q_al + (1 - ok)), st["q_prev"])
     phi = quat_log(quat_multiply(q_end, quat_conjugate(st["q_prev"])))
@@ -771,6 +783,42 @@ def _mapaccum(fun: ca.Function, n: int) -> ca.Function:
     return cached_function(("mapaccum", fun.name(), id(fun), n), lambda: fun.mapaccum(f"{fun.name()}_run", n))
 
 
+def first_valid_row(P: np.ndarray, Q: np.ndarray, W: np.ndarray, name: str) -> int:
+    """Index of the first log row with a finite position, a usable attitude (norm within
+    [ATTITUDE_NORM_MIN, ATTITUDE_NORM_MAX]) and a finite wrench: where an offline run starts."""
+    n2 = np.sum(Q**2, axis=1)
+    good = (
+        np.all(np.isfinite(P), axis=1)
+        & np.all(np.isfinite(Q), axis=1)
+        & np.all(np.isfinite(W), axis=1)
+        & (n2 >= ATTITUDE_NORM_MIN**2)
+        & (n2 <= ATTITUDE_NORM_MAX**2)
+    )
+    if not good.any():
+        raise ValueError(f"{name}: no row of the log has a valid position, attitude and wrench")
+    return int(np.argmax(good))
+
+
+def run_from_row(
+    fun: ca.Function, x0: np.ndarray, P: np.ndarray, Q: np.ndarray, W: np.ndarray, k0: int
+) -> dict[str, np.ndarray]:
+    """Accumulate a 500 Hz update ``fun(state, position, attitude, wrench)`` over rows ``k0..N-1``; outputs
+    one row per log row (``state_next`` as named by ``fun``). The ``k0`` rows before the first valid one carry
+    no information: they repeat the first update's outputs (the initial state for ``state_next``) with the
+    ``fault`` flag (column 0 of ``flags``) raised, so a log that starts with bad rows neither predicts blind
+    nor yields NaN."""
+    n = P.shape[0]
+    res = _mapaccum(fun, n - k0)(x0, P[k0:].T, Q[k0:].T, W[k0:].T)
+    out = {name: np.array(r).T for name, r in zip(fun.name_out(), res, strict=True)}
+    if k0:
+        for name, arr in out.items():
+            head = np.repeat(x0[None, :] if name == "state_next" else arr[:1], k0, axis=0)
+            if name == "flags":
+                head[:, 0] = 1.0
+            out[name] = np.vstack([head, arr])
+    return out
+
+
 def run_estimator(
     signals: Mapping[str, np.ndarray],
     model: EstimatorModel,
@@ -800,21 +848,12 @@ def run_estimator(
         ("estimator_update", *model_key(model), sign_mode),
         lambda: build_estimator_update(model, sign_mode=sign_mode),
     )
+    k0 = first_valid_row(P, Q, W, "run_estimator")
     if x0 is None:
-        k0 = int(np.argmax(np.all(np.isfinite(P), axis=1) & np.all(np.isfinite(Q), axis=1)))
         x0 = initial_state(model, P[k0], Q[k0], W[k0], attitude_error)
-    res = _mapaccum(fun, n)(x0, P.T, Q.T, W.T)
-    states = np.array(res[0]).T
-    out = {
-        "state": np.vstack([x0[None, :], states[:-1]]),
-        "state_after": states,
-        "wrench_est": np.array(res[1]).T,
-        "velocity": np.array(res[2]).T,
-        "velocity_corrected": np.array(res[3]).T,
-        "omega_body": np.array(res[4]).T,
-        "omega_body_corrected": np.array(res[5]).T,
-        "flags": np.array(res[6]).T,
-    }
+    r = run_from_row(fun, x0, P, Q, W, k0)
+    states = r.pop("state_next")
+    out = {"state": np.vstack([x0[None, :], states[:-1]]), "state_after": states, **r}
     n_fault = int(out["flags"][:, 0].sum())
     if n_fault:
         log.warning("run_estimator: %d samples with non-finite input (estimates held)", n_fault)

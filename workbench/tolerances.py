@@ -81,9 +81,9 @@ CODEGEN_SINGLE_CLOSED_LOOP_POSITION_ABS: Final = 3.05e-7
 #: Atlas: distance (scaled units) from an unstable equilibrium at which a simulated state counts as converged.
 ATLAS_CONVERGED_DISTANCE: Final = 1e-3
 
-# -- workbench.estimator_study, the Figs 5.22/5.24 reading (appended) -----------------------------------
-#: "The corrected velocity observer tracks the true velocity": its RMS error under contact below
-#: 1/TRACKING_CUT of the uncorrected observer's, and at most TRACKING_VS_DIFFERENTIATION times that of raw
-#: numerical differentiation (the thesis compares the traces by eye).
-TRACKING_CUT: Final = 3.0
-TRACKING_VS_DIFFERENTIATION: Final = 1.5
+# -- measured-attitude guard of the observer and controller updates (appended) ---------------------------
+#: A measured attitude quaternion whose norm lies outside this range (e.g. an all-zero row) is bad input:
+#: the update raises its fault flag and holds, instead of normalising it into NaN. Unit quaternions that
+#: drifted by rounding or interpolation are far inside it.
+ATTITUDE_NORM_MIN: Final = 0.5
+ATTITUDE_NORM_MAX: Final = 2.0
