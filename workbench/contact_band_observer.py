@@ -56,6 +56,7 @@ from workbench.observers import (
     all_finite,
     cached_function,
     first_valid_row,
+    log_inputs,
     run_from_row,
     select,
     valid_attitude,
@@ -444,14 +445,7 @@ def run_contact_band(signals: Mapping[str, np.ndarray], design: ContactBandDesig
     Returns one row per sample: ``wrench_est`` (N, 6), ``velocity`` (N, 3), ``omega_body`` (N, 3), ``flags``
     (N, 4), ``state_after`` (N, state size).
     """
-    P = np.asarray(signals["position_measured"], dtype=float)
-    Q = np.asarray(signals["attitude_measured"], dtype=float)
-    W = np.asarray(signals["wrench_applied"], dtype=float)
-    n = P.shape[0]
-    if P.shape != (n, 3) or Q.shape != (n, 4) or W.shape != (n, 6):
-        raise ValueError(
-            f"run_contact_band: expected (N,3), (N,4), (N,6), got {P.shape}, {Q.shape}, {W.shape}"
-        )
+    P, Q, W = log_inputs(signals, "run_contact_band")
     fun = cached_function(_design_key(design), lambda: build_contact_band_update(design))
     k0 = first_valid_row(P, Q, W, "run_contact_band")
     out = run_from_row(fun, contact_band_state(design, P[k0], Q[k0], W[k0]), P, Q, W, k0)

@@ -34,6 +34,7 @@ from workbench.observers import (
     cached_function,
     first_valid_row,
     initial_state,
+    log_inputs,
     model_key,
     run_from_row,
 )
@@ -173,12 +174,7 @@ def run_corrected(
     ``omega_body_input_corrected``; ``flags`` (N, 4); ``state_after`` (N, 2 x 42: both observers' states
     after each update, first observer first, laid out as in :func:`workbench.observers.run_estimator`).
     """
-    P = np.asarray(signals["position_measured"], dtype=float)
-    Q = np.asarray(signals["attitude_measured"], dtype=float)
-    W = np.asarray(signals["wrench_applied"], dtype=float)
-    n = P.shape[0]
-    if P.shape != (n, 3) or Q.shape != (n, 4) or W.shape != (n, 6):
-        raise ValueError(f"run_corrected: expected (N,3), (N,4), (N,6), got {P.shape}, {Q.shape}, {W.shape}")
+    P, Q, W = log_inputs(signals, "run_corrected")
     fun = cached_function(
         ("corrected_update", *model_key(model), sign_mode),
         lambda: build_corrected_update(model, sign_mode=sign_mode),

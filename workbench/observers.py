@@ -78,6 +78,7 @@ __all__ = [
     "force_observer_ode",
     "initial_state",
     "load_observer_config",
+    "log_inputs",
     "model_key",
     "run_estimator",
     "run_from_row",
@@ -783,6 +784,21 @@ def _mapaccum(fun: ca.Function, n: int) -> ca.Function:
     return cached_function(("mapaccum", fun.name(), id(fun), n), lambda: fun.mapaccum(f"{fun.name()}_run", n))
 
 
+def log_inputs(signals: Mapping[str, np.ndarray], name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``position_measured`` (N, 3), ``attitude_measured`` (N, 4) and ``wrench_applied`` (N, 6) of a log, as
+    float arrays; a missing signal or a wrong shape raises, naming ``name`` and what was expected."""
+    for key in ("position_measured", "attitude_measured", "wrench_applied"):
+        if key not in signals:
+            raise KeyError(f"{name}: the log has no signal {key!r}")
+    P = np.asarray(signals["position_measured"], dtype=float)
+    Q = np.asarray(signals["attitude_measured"], dtype=float)
+    W = np.asarray(signals["wrench_applied"], dtype=float)
+    n = P.shape[0]
+    if P.shape != (n, 3) or Q.shape != (n, 4) or W.shape != (n, 6):
+        raise ValueError(f"{name}: expected (N,3), (N,4), (N,6), got {P.shape}, {Q.shape}, {W.shape}")
+    return P, Q, W
+
+
 def first_valid_row(P: np.ndarray, Q: np.ndarray, W: np.ndarray, name: str) -> int:
     """Index of the first log row with a finite position, a usable attitude (norm within
     [ATTITUDE_NORM_MIN, ATTITUDE_NORM_MAX]) and a finite wrench: where an offline run starts."""
@@ -835,15 +851,7 @@ def run_estimator(
     ``state`` (N, n; the state *before* each update) and ``state_after`` (after it: ``x_hat``, ``q_hat`` at
     ``t_k``).
     """
-    for key in ("position_measured", "attitude_measured", "wrench_applied"):
-        if key not in signals:
-            raise KeyError(f"run_estimator: the log has no signal {key!r}")
-    P = np.asarray(signals["position_measured"], dtype=float)
-    Q = np.asarray(signals["attitude_measured"], dtype=float)
-    W = np.asarray(signals["wrench_applied"], dtype=float)
-    n = P.shape[0]
-    if P.shape != (n, 3) or Q.shape != (n, 4) or W.shape != (n, 6):
-        raise ValueError(f"run_estimator: expected (N,3), (N,4), (N,6), got {P.shape}, {Q.shape}, {W.shape}")
+    P, Q, W = log_inputs(signals, "run_estimator")
     fun = cached_function(
         ("estimator_update", *model_key(model), sign_mode),
         lambda: build_estimator_update(model, sign_mode=sign_mode),
