@@ -40,7 +40,7 @@ import argparse
 import json
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -867,29 +867,30 @@ def _blocks(r: dict[str, Any]) -> list[Block]:
         )
     )
     sat = r["saturation"]
-    B.append(
-        Block(
+
+    def saturation_table(title: str, runs: Mapping[str, Any]) -> Block:
+        return Block(
             "table",
-            f"Saturated coils under hand shaking at {SATURATION_K:.0f} N/m: peak remote-centre "
-            "error mm (lost above 5 mm) and fraction of updates at a current limit",
-            ("velocity source", *[f"{d:g} cm" for d in sat["distance_cm"]]),
+            title,
+            ("velocity source", *[f"{d:g} cm" for d in runs["distance_cm"]]),
             tuple(
                 (s, *[f"{x['peak_error_m'] * 1e3:.3g} / {x['saturated_fraction']:.2f}" for x in rows_])
-                for s, rows_ in sat["runs"].items()
+                for s, rows_ in runs["runs"].items()
             ),
         )
-    )
-    z = sat["z"]
+
     B.append(
-        Block(
-            "table",
+        saturation_table(
+            f"Saturated coils under hand shaking at {SATURATION_K:.0f} N/m: peak remote-centre "
+            "error mm (lost above 5 mm) and fraction of updates at a current limit",
+            sat,
+        )
+    )
+    B.append(
+        saturation_table(
             "The same test with the remote centre along z (the thesis's rotators): peak remote-centre error "
             "mm / fraction of updates at a current limit",
-            ("velocity source", *[f"{d:g} cm" for d in z["distance_cm"]]),
-            tuple(
-                (s, *[f"{x['peak_error_m'] * 1e3:.3g} / {x['saturated_fraction']:.2f}" for x in rows_])
-                for s, rows_ in z["runs"].items()
-            ),
+            sat["z"],
         )
     )
     lv = r["lever_arm_noise_mA"]

@@ -1016,17 +1016,21 @@ def find_lyapunov(
     coeffs = cert.free_values[v_block.start : v_block.start + v_block.size]
     certs = [cert]
     vpoly = Polynomial(n, {m: Fraction(float(c)) for m, c in zip(basis, coeffs, strict=True)})
-    if cert.proved:
+
+    def proved(v: Polynomial) -> LyapunovSearch:
         return LyapunovSearch(
             "proved",
             f"Lyapunov function of degree {degree} found and validated ({where})",
-            vpoly.to_sx(x),
-            vpoly,
+            v.to_sx(x),
+            v,
             tuple(certs),
             "",
             timer.build,
             timer.solve,
         )
+
+    if cert.proved:
+        return proved(vpoly)
     # Degenerate feasible sets (coefficients forced to exactly zero) leave IPM noise in V. Shrink the
     # monomial basis of V to the coefficients that matter, re-solve with an interior (maximum Gram
     # margin) objective, and validate; Newton pruning then removes the structurally zero Gram directions.
@@ -1046,16 +1050,7 @@ def find_lyapunov(
         vals = c_sub.exact_free_values[v_block.start : v_block.start + v_block.size]
         vpoly = Polynomial(n, dict(zip(sub, vals, strict=True)))
         if c_sub.proved:
-            return LyapunovSearch(
-                "proved",
-                f"Lyapunov function of degree {degree} found and validated ({where})",
-                vpoly.to_sx(x),
-                vpoly,
-                tuple(certs),
-                "",
-                timer.build,
-                timer.solve,
-            )
+            return proved(vpoly)
     v_sx = vpoly.to_sx(x)
     cert = certs[-1]
     return LyapunovSearch(
