@@ -16,7 +16,8 @@ else
   B     := $(BUILD)
 endif
 
-SRC    := $(wildcard workbench/*.py workbench/*/*.py)
+# Every module at every depth of the package (the layers are subpackages, the atlas a package of its own).
+SRC    := $(shell find workbench -name '*.py' -not -path '*/builtin/*')
 # Threaded BLAS on the stages' small matrices only fights over the two cores: one thread each.
 export OPENBLAS_NUM_THREADS := 1
 FLOTOR := models/flotor.toml
@@ -62,7 +63,7 @@ $(B)/simulate/pid_hover.npz: models/scenarios/pid_hover.toml models/sensors/thes
 	$(PY) -m workbench simulate models/scenarios/pid_hover.toml --out $(B)/simulate/pid_hover --no-csv
 
 $(B)/flotor/section.json: $(B)/simulate/pid_hover.npz models/actuation.toml
-	$(PY) -m workbench.flotor_study $< models/scenarios/pid_hover.toml $(B)/flotor
+	$(PY) -m workbench.studies.flotor $< models/scenarios/pid_hover.toml $(B)/flotor
 
 simulate: $(B)/flotor/section.json
 
@@ -80,7 +81,7 @@ identify: $(B)/identification/section.json
 
 $(B)/estimators/section.json: models/observers.toml $(wildcard models/scenarios/estimator_*.toml) \
 		models/sensors/thesis.toml models/simulation_flotor.toml $(SRC) $(STAMP)
-	$(PY) -m workbench.estimator_study $(B)/estimators $(QFLAG)
+	$(PY) -m workbench.studies.estimators $(B)/estimators $(QFLAG)
 
 estimators: $(B)/estimators/section.json
 
@@ -91,18 +92,18 @@ verify: $(B)/proofs/section.json
 
 $(B)/rcc/section.json: $(wildcard models/control/*.toml) models/observers.toml models/sensors/thesis.toml \
 		models/actuation.toml $(FLOTOR) $(SRC) $(STAMP)
-	$(PY) -m workbench.rcc_study $(B)/rcc $(QFLAG)
+	$(PY) -m workbench.studies.rcc $(B)/rcc $(QFLAG)
 
 rcc: $(B)/rcc/section.json
 
 $(B)/proofs/atlas_section/section.json: $(SRC) $(STAMP)
-	$(PY) -m workbench.torque_atlas $(B)/proofs --no-progress $(QFLAG)
+	$(PY) -m workbench.studies.atlas $(B)/proofs --no-progress $(QFLAG)
 
 atlas: $(B)/proofs/atlas_section/section.json
 
 $(B)/codegen/section.json: $(wildcard models/codegen*.toml) models/scenarios/codegen_rcc_hover.toml \
 		$(wildcard models/control/*.toml) models/observers.toml models/actuation.toml $(FLOTOR) \
-		$(wildcard workbench/codegen_c/*) $(SRC) $(STAMP)
+		$(wildcard workbench/codegen/templates/*) $(SRC) $(STAMP)
 	$(PY) -m workbench codegen models/codegen.toml --out $(B)/codegen $(QFLAG)
 
 codegen: $(B)/codegen/section.json
@@ -113,7 +114,7 @@ SECTIONS := $(B)/flotor/section.json $(B)/identification/section.json $(B)/estim
 
 $(B)/report/report.html: $(SECTIONS) $(SRC)
 	$(PY) -m workbench.report $(B) $(B)/report $(QFLAG)
-	-$(PY) -m workbench.report_render $(B)/report/report.html $(B)/report/screenshot.png
+	-$(PY) -m workbench.report.render $(B)/report/report.html $(B)/report/screenshot.png
 
 report: $(B)/report/report.html
 

@@ -5,7 +5,7 @@ The CLI command
     workbench lyapunov check force --candidate "0.5*(m*xdot_x^2 + 2*a*m*xdot_x*y_x + kp*y_x^2)" --params a=100
 
 parses the text safely (no ``eval``) in the named states of the derived force error system and checks it.
-From Python the same is :func:`workbench.cli_lyapunov.check_typed_candidate`. This file runs two examples
+From Python the same is :func:`workbench.cli.lyapunov.check_typed_candidate`. This file runs two examples
 and records their verdicts: the thesis's V2 (4.38) with ``a = 100 1/s`` (inside the range derived in
 ``force_estimator.py``) and the one-axis energy (4.45) with ``tau0 = 0`` typed with ``sin``/``cos``, which
 the checker recasts in ``s = sin(phi/2)``, ``c = cos(phi/2)``.
@@ -16,8 +16,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from workbench.cli_lyapunov import check_typed_candidate
-from workbench.proof_runner import Obligation, ProofResult, Stopwatch, write_result
+from workbench.cli.lyapunov import check_typed_candidate
+from workbench.verification.proof_runner import Obligation, ProofResult, Stopwatch, write_result
 
 NAME = "example_custom_candidate"
 CERT = f"{NAME}.json"

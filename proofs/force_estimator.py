@@ -1,6 +1,6 @@
 """Force estimator under a constant environment force: thesis Section 4.2, (4.36)-(4.41).
 
-The error system is the DERIVED one (:func:`workbench.error_systems.force_error_system`): states
+The error system is the DERIVED one (:func:`workbench.estimation.error_systems.force_error_system`): states
 ``(x_err, v_err)``, ``x_err' = v_err - (kv/m) x_err``, ``v_err' = (f0 - kp x_err)/m``, i.e.
 ``m x'' + kv x' + kp x = f0`` (3.25) in ``x = x_err``. The thesis's coordinates are ``x' = x_err'`` (the
 rate of the error, a function of the state) and ``y = x_err - f0/kp`` (4.39).
@@ -35,9 +35,9 @@ import numpy as np
 from scipy.linalg import matrix_balance
 from scipy.optimize import minimize_scalar
 
-from workbench.error_systems import force_error_system
+from workbench.estimation.error_systems import force_error_system
 from workbench.lyapunov import Polynomial, check_candidate, find_lyapunov
-from workbench.proof_runner import (
+from workbench.verification.proof_runner import (
     Obligation,
     ProofResult,
     Stopwatch,

@@ -1,7 +1,7 @@
 """Salcudean's observer with no environment torque: thesis Section 4.3.2, (4.63)-(4.68), unit sphere J = I.
 
 Both error systems are checked: the DERIVED one
-(:func:`workbench.error_systems.torque_error_system_3d_hemisphere`, ``e' = 1/2 [e0 I + [e x]] Omega``)
+(:func:`workbench.estimation.error_systems.torque_error_system_3d_hemisphere`, ``e' = 1/2 [e0 I + [e x]] Omega``)
 and the PRINTED (4.60) (``e' = 1/2 [e0 I - [e x]] Omega``), each on the hemisphere ``e0 >= 0`` with
 ``sgn(e0) = +1`` (polynomial) and the unit-quaternion constraint
 ``e0^2 + e^T e = 1``. ``Omega = J^-1 (mu - kv e sgn e0)`` is the error frame's angular velocity (it equals
@@ -27,13 +27,14 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from workbench.error_systems import (
+from workbench.core.tolerances import ERROR_SYSTEM_IDENTITY_REL
+from workbench.estimation.error_systems import (
     printed_torque_error_system_3d,
     torque_error_system_3d,
     torque_error_system_3d_hemisphere,
 )
 from workbench.lyapunov import Domain, check_candidate
-from workbench.proof_runner import (
+from workbench.verification.proof_runner import (
     Obligation,
     ProofResult,
     Stopwatch,
@@ -49,7 +50,6 @@ from workbench.proof_runner import (
     thesis_gains,
     write_result,
 )
-from workbench.tolerances import ERROR_SYSTEM_IDENTITY_REL
 
 NAME = "salcudean_no_torque"
 CERT = f"{NAME}.json"
@@ -408,7 +408,7 @@ def run(out_dir: Path) -> ProofResult:
             f"the sgn(e0) = -1 branch equals the mirrored sgn = +1 system at {MIRROR_POINTS} random states "
             f"(largest relative deviation {max(worst.values()):.2g}); then V3 inherits every V2 result. "
             "Exact only "
-            "with a polynomial sgn = -1 variant of the error system, which workbench.error_systems does not "
+            "with a polynomial sgn = -1 variant of the error system, which workbench.estimation.error_systems does not "
             "offer",
             f"{CERT}#v3_lower_hemisphere",
             **w.times(),

@@ -32,9 +32,13 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import null_space
 
-from workbench.error_systems import printed_torque_error_system_3d, torque_error_system_3d_hemisphere
+from workbench.estimation.error_systems import (
+    printed_torque_error_system_3d,
+    torque_error_system_3d_hemisphere,
+)
 from workbench.lyapunov import Polynomial
-from workbench.proof_runner import (
+from workbench.model.quaternion import quat_multiply
+from workbench.verification.proof_runner import (
     Obligation,
     ProofResult,
     Stopwatch,
@@ -45,7 +49,6 @@ from workbench.proof_runner import (
     thesis_gains,
     write_result,
 )
-from workbench.quaternion import quat_multiply
 
 NAME = "torque3d_candidates"
 CERT = f"{NAME}.json"

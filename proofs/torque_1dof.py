@@ -1,6 +1,6 @@
 """One-degree-of-freedom torque estimator, Theorem 2: thesis Section 4.3.1, (4.42)-(4.52).
 
-Error system: the DERIVED :func:`workbench.error_systems.torque_error_system_1d` (``s = 1`` as printed in
+Error system: the DERIVED :func:`workbench.estimation.error_systems.torque_error_system_1d` (``s = 1`` as printed in
 (4.42)): ``phi' = w - kv J^-1 sin(phi/2)``, ``J w' = tau0 - (kp/2) J^-1 sin(phi/2)``. With ``u = phi'``
 this is ``J u' = tau0 - (kp/2) J^-1 sin(phi/2) - (kv/2) cos(phi/2) u``, a damped pendulum-like system, and
 (4.45) is its energy ``V = J/2 u^2 + p(phi) - p(phi_eq)``, ``p(phi) = -kp J^-1 cos(phi/2) - tau0 phi``.
@@ -27,9 +27,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from workbench.error_systems import torque_error_system_1d
+from workbench.estimation.error_systems import torque_error_system_1d
 from workbench.lyapunov import Domain, check_candidate, half_angle_substitution
-from workbench.proof_runner import (
+from workbench.verification.proof_runner import (
     Obligation,
     ProofResult,
     Stopwatch,

@@ -5,9 +5,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench import actuation as act
-from workbench.model_files import ModelFileError
-from workbench.tolerances import ACTUATION_CONDITION_MAX, EXACT_ABS, EXACT_REL
+from workbench.core.model_files import ModelFileError
+from workbench.core.tolerances import ACTUATION_CONDITION_MAX, EXACT_ABS, EXACT_REL
+from workbench.model import actuation as act
 
 
 @pytest.fixture

@@ -7,15 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.baselines import (
+from workbench.core.tolerances import ESTIMATE_STEADY_STATE_REL
+from workbench.estimation.baselines import (
     BaselineConfig,
     kalman_filter,
     load_baseline_config,
     momentum_observer,
     numerical_differentiation,
 )
-from workbench.rigid_body import FlotorParams, load_flotor
-from workbench.tolerances import ESTIMATE_STEADY_STATE_REL
+from workbench.model.rigid_body import FlotorParams, load_flotor
 
 G = np.array([0.0, 0.0, -9.81])
 

@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from workbench import chapter2 as c2
-from workbench.model_files import ModelFileError
+from workbench.core.model_files import ModelFileError
+from workbench.studies import identification as c2
 
 CLAIMS = (
     "Identification accuracy about 15%",
@@ -21,21 +21,21 @@ VERDICTS = {"confirmed", "refuted", "partly confirmed", "not testable here"}
 
 @pytest.fixture(scope="module")
 def scenario():
-    from workbench.simulate import load_scenario
+    from workbench.simulation.simulate import load_scenario
 
     return load_scenario(c2.DEFAULT_SCENARIO)
 
 
 @pytest.fixture(scope="module")
 def actuation():
-    from workbench.actuation import load_actuation
+    from workbench.model.actuation import load_actuation
 
     return load_actuation(c2.DEFAULT_ACTUATION)
 
 
 @pytest.fixture(scope="module")
 def steel_block(scenario, actuation):
-    from workbench.composite_body import load_configuration
+    from workbench.model.composite_body import load_configuration
 
     cfg = load_configuration(c2.DEFAULT_CONFIGURATIONS / "washer_steel_block.toml")
     return c2.run_configuration(scenario, cfg.total, "washer_steel_block", cfg.thesis, actuation=actuation)
@@ -70,7 +70,7 @@ def test_thesis_like_design_respects_the_motion_limits(scenario):
 
 
 def test_design_predicts_the_motion_and_keeps_it_within_the_limits(scenario, actuation):
-    from workbench.excitation import prbs_channels
+    from workbench.simulation.excitation import prbs_channels
 
     truth = scenario.flotor
     scn = c2.with_plant(scenario, truth, "flotor_alone")
@@ -127,7 +127,7 @@ def test_run_study_checks_its_inputs(tmp_path):
 def test_calibrated_noise_reproduces_table_2_8_and_2_21(scenario):
     scn = c2.design_thesis_excitation(c2.with_plant(scenario, scenario.flotor, "flotor_alone"))
     b = c2.noise_bias_study(scn)
-    from workbench.rigid_body import load_flotor
+    from workbench.model.rigid_body import load_flotor
 
     target = c2.shrinkage_targets(c2.load_table_2_8(), load_flotor(c2.DEFAULT_FLOTOR))
     mass_ratio, trace_ratio = c2.shrinkage(b.unfiltered, b.truth)
@@ -140,7 +140,7 @@ def test_calibrated_noise_reproduces_table_2_8_and_2_21(scenario):
 
 @pytest.mark.slow
 def test_quick_study_meets_the_acceptance_and_writes_its_section(tmp_path):
-    from workbench.report_section import read_section
+    from workbench.report.section import read_section
 
     summary = c2.run_study(tmp_path, quick=True)
     for name, c in summary["configurations"].items():

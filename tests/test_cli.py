@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from workbench.cli import main
-from workbench.simulate import SimulationResult
+from workbench.cli.main import main
+from workbench.simulation.simulate import SimulationResult
 
 
 def test_simulate_and_summary(tmp_path, models_dir, capsys):
@@ -19,7 +19,7 @@ def test_simulate_and_summary(tmp_path, models_dir, capsys):
 
 
 def test_simulate_writes_an_identification_log(tmp_path, models_dir):
-    from workbench.log_format import read_log
+    from workbench.identification.log_format import read_log
 
     log = tmp_path / "id.csv"
     assert (

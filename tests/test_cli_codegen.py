@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from workbench.cli import main
-from workbench.cli_codegen import CLAIM, CLAIM_THESIS
-from workbench.report_section import read_section
+from workbench.cli.codegen import CLAIM, CLAIM_THESIS
+from workbench.cli.main import main
+from workbench.report.section import read_section
 
 CONFIG = Path(__file__).resolve().parents[1] / "models" / "codegen.toml"
 needs_cc = pytest.mark.skipif(

@@ -1,4 +1,4 @@
-"""Tests of ``workbench control check`` (workbench.cli_control)."""
+"""Tests of ``workbench control check`` (workbench.cli.control)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from workbench.cli import main
+from workbench.cli.main import main
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 

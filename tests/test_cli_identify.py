@@ -6,14 +6,14 @@ import json
 import numpy as np
 import pytest
 
-from workbench.cli_identify import main_identify, register
-from workbench.log_format import log_from_signals, write_log
+from workbench.cli.identify import main_identify, register
+from workbench.identification.log_format import log_from_signals, write_log
 
 
 @pytest.fixture(scope="module")
 def sim_log(tmp_path_factory):
-    from workbench.chapter2 import DEFAULT_SCENARIO
-    from workbench.simulate import load_scenario, simulate
+    from workbench.simulation.simulate import load_scenario, simulate
+    from workbench.studies.identification import DEFAULT_SCENARIO
 
     res = simulate(load_scenario(DEFAULT_SCENARIO), progress=False)
     path = tmp_path_factory.mktemp("logs") / "run.csv"
@@ -67,7 +67,7 @@ def test_quick_needs_study(sim_log, capsys):
 
 
 def test_study_passes_quick_through(tmp_path, monkeypatch, capsys):
-    import workbench.chapter2 as c2
+    import workbench.studies.identification as c2
 
     seen = {}
 

@@ -1,4 +1,4 @@
-"""Tests for workbench.cli_lyapunov: typed candidates, bad input, and ``workbench verify``."""
+"""Tests for workbench.cli.lyapunov: typed candidates, bad input, and ``workbench verify``."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from workbench.cli import main
-from workbench.cli_lyapunov import build_system, check_typed_candidate, parse_params
-from workbench.report_section import read_section
+from workbench.cli.lyapunov import build_system, check_typed_candidate, parse_params
+from workbench.cli.main import main
+from workbench.report.section import read_section
 
 V2_TEXT = "0.5*(m*xdot_x^2 + 2*a*m*xdot_x*y_x + kp*y_x^2)"
 

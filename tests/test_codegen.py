@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from workbench.codegen import (
+from workbench.codegen.codegen import (
     FAULT_BITS,
     RLS_SINGLE_PRIOR,
     STEP_OUTPUTS,
@@ -47,18 +47,18 @@ from workbench.codegen import (
     single_check,
     to_single,
 )
-from workbench.identification import RecursiveLeastSquares
-from workbench.model_files import ModelFileError
-from workbench.rigid_body import load_flotor
-from workbench.rounding_error import rounding_error_bound
-from workbench.scenario import load_scenario
-from workbench.tolerances import (
+from workbench.codegen.rounding_error import rounding_error_bound
+from workbench.core.model_files import ModelFileError
+from workbench.core.tolerances import (
     CODEGEN_AMBIGUOUS_FRACTION_MAX,
     CODEGEN_SINGLE_CLOSED_LOOP_POSITION_ABS,
     EXACT_ABS,
     EXACT_REL,
     IDENTIFICATION_EXACT_REL,
 )
+from workbench.identification.identification import RecursiveLeastSquares
+from workbench.model.rigid_body import load_flotor
+from workbench.simulation.scenario import load_scenario
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 CONFIG = MODELS / "codegen.toml"

@@ -6,16 +6,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench import composite_body as cb
-from workbench.model_files import ModelFileError
-from workbench.rigid_body import FlotorParams
-from workbench.tolerances import (
+from workbench.core.model_files import ModelFileError
+from workbench.core.tolerances import (
     CONFIGURATION_INERTIA_ABS,
     CONFIGURATION_MASS_REL,
     EXACT_ABS,
     EXACT_REL,
     MONTE_CARLO_SIGMAS,
 )
+from workbench.model import composite_body as cb
+from workbench.model.rigid_body import FlotorParams
 
 log = logging.getLogger(__name__)
 

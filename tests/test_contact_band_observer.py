@@ -12,7 +12,8 @@ import pytest
 import scipy.integrate
 import scipy.signal
 
-from workbench.contact_band_observer import (
+from workbench.core.model_files import ModelFileError
+from workbench.estimation.contact_band_observer import (
     ContactBandConfig,
     band_model,
     build_contact_band_update,
@@ -21,10 +22,9 @@ from workbench.contact_band_observer import (
     load_contact_band_config,
     run_contact_band,
 )
-from workbench.model_files import ModelFileError
-from workbench.quaternion import batch_rotation_matrices
-from workbench.rigid_body import FlotorParams, load_flotor
-from workbench.sensor import SensorModel, load_sensor_file
+from workbench.model.quaternion import batch_rotation_matrices
+from workbench.model.rigid_body import FlotorParams, load_flotor
+from workbench.model.sensor import SensorModel, load_sensor_file
 
 G = np.array([0.0, 0.0, -9.81])
 DT = 0.002
@@ -354,7 +354,7 @@ def test_attitude_part_is_the_linear_design_at_small_angles(
 ) -> None:
     """Small excursions about a rotated attitude: the nonlinear realisation equals the per-axis linear filter
     of the angular design (inertial rotation vector in, inertial angular velocity and J_I alpha out)."""
-    from workbench.quaternion import batch_exp, batch_multiply
+    from workbench.model.quaternion import batch_exp, batch_multiply
 
     d = design_contact_band(flotor, config, sensor)
     n = 600

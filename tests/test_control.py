@@ -10,8 +10,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from workbench.actuation import load_actuation
-from workbench.control import (
+from workbench.control.rcc import (
     RCCConfig,
     RCCGains,
     WrenchLimits,
@@ -29,14 +28,15 @@ from workbench.control import (
     rcc_law,
     spectral_radius,
 )
-from workbench.corrected_observers import build_corrected_update
-from workbench.model_files import ModelFileError
-from workbench.observers import EstimatorModel, build_estimator_update, load_observer_config
-from workbench.plant import state_derivative
-from workbench.quaternion import quat_exp, quat_multiply, random_unit_quaternions, rotation_matrix
-from workbench.rigid_body import FlotorParams, load_flotor
-from workbench.simulate import InitialState, Scenario, Simulator
-from workbench.tolerances import EXACT_ABS, EXACT_REL
+from workbench.core.model_files import ModelFileError
+from workbench.core.tolerances import EXACT_ABS, EXACT_REL
+from workbench.estimation.corrected_observers import build_corrected_update
+from workbench.estimation.observers import EstimatorModel, build_estimator_update, load_observer_config
+from workbench.model.actuation import load_actuation
+from workbench.model.plant import state_derivative
+from workbench.model.quaternion import quat_exp, quat_multiply, random_unit_quaternions, rotation_matrix
+from workbench.model.rigid_body import FlotorParams, load_flotor
+from workbench.simulation.simulate import InitialState, Scenario, Simulator
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 FLOTOR = load_flotor(MODELS / "flotor.toml")

@@ -7,15 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.corrected_observers import (
+from workbench.estimation.corrected_observers import (
     build_corrected_update,
     output_corrected_omega,
     output_corrected_velocity,
     run_corrected,
     velocity_error_transfers,
 )
-from workbench.observers import EstimatorModel, load_observer_config
-from workbench.rigid_body import load_flotor
+from workbench.estimation.observers import EstimatorModel, load_observer_config
+from workbench.model.rigid_body import load_flotor
 
 G = np.array([0.0, 0.0, -9.81])
 

@@ -8,10 +8,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from workbench import error_systems as es
+from workbench.core.tolerances import ERROR_SYSTEM_IDENTITY_REL
+from workbench.estimation import error_systems as es
 from workbench.lyapunov.polynomial import polynomials_from_sx
-from workbench.quaternion import skew
-from workbench.tolerances import ERROR_SYSTEM_IDENTITY_REL
+from workbench.model.quaternion import skew
 
 # Thesis Section 3.5 ("Simulations"): m = 0.5 kg, J (3.35) in g m^2, position gains kp = 25000 N/m,
 # kv = 200 N s/m; orientation gains kp = 0.16 N m, kv = 0.45 N m s.

@@ -9,16 +9,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.estimator_study import (
+from workbench.core.model_files import ModelFileError
+from workbench.report.section import read_section
+from workbench.simulation.scenario import load_scenario
+from workbench.studies.estimators import (
     SENSOR_FILES,
     design_margin,
     load_sensor_file,
     run_study,
     settling_time,
 )
-from workbench.model_files import ModelFileError
-from workbench.report_section import read_section
-from workbench.scenario import load_scenario
 
 
 def test_settling_time_of_a_first_order_step() -> None:
@@ -113,7 +113,7 @@ def test_design_scan_and_validation_score_what_they_say(monkeypatch: pytest.Monk
     """On a two-point grid and one design/validation seed each: the scan's worst case is over the design
     logs, exactly one design per part is marked, the validation logs are others, and the verdicts follow the
     figures."""
-    import workbench.estimator_study as est
+    import workbench.studies.estimators as est
 
     monkeypatch.setattr(est, "DESIGN_SEED_OFFSETS", (0, 1))
     monkeypatch.setattr(est, "VALIDATION_SEED_OFFSETS", (2,))

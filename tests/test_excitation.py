@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.signal as sig
 
-from workbench.excitation import EXCITATION_FILTER_ORDER, bit_period_samples, prbs_wrench
+from workbench.simulation.excitation import EXCITATION_FILTER_ORDER, bit_period_samples, prbs_wrench
 
 
 def test_shape_amplitude_and_start_at_rest(rng):
@@ -76,7 +76,7 @@ def test_bad_arguments_are_named(rng, kwargs, match):
 
 
 def test_band_pass_leaves_out_the_low_frequencies(rng):
-    from workbench.excitation import prbs_channels
+    from workbench.simulation.excitation import prbs_channels
 
     rate = 500.0
     s = prbs_channels(rng, 50000, rate, 42.0, 25.0)
@@ -89,8 +89,8 @@ def test_band_pass_leaves_out_the_low_frequencies(rng):
 
 
 def test_shaped_excitation_levels_and_force_point():
-    from workbench.excitation import ShapedExcitation, prbs_channels
-    from workbench.simulate import Excitation
+    from workbench.simulation.excitation import ShapedExcitation, prbs_channels
+    from workbench.simulation.simulate import Excitation
 
     levels = np.array([2.0, 1.0, 0.5, 0.03, 0.02, 0.01])
     base = Excitation(1.0, 1.0, 42.0, seed=3, force_point_m=(0.0, 0.0, 0.02))
@@ -110,7 +110,7 @@ def test_shaped_excitation_levels_and_force_point():
     [({"axis_gain": (1.0, -1.0, 1.0, 1.0, 1.0, 1.0)}, "axis_gain"), ({"low_hz": 50.0}, "low_hz")],
 )
 def test_shaped_excitation_rejects_bad_fields(kwargs, match):
-    from workbench.excitation import ShapedExcitation
+    from workbench.simulation.excitation import ShapedExcitation
 
     with pytest.raises(ValueError, match=match):
         ShapedExcitation(1.0, 1.0, 42.0, **kwargs)
@@ -118,7 +118,7 @@ def test_shaped_excitation_rejects_bad_fields(kwargs, match):
 
 def test_design_amplitudes_decoupled_channels_fill_their_limits(rng):
     """Channel j drives only output j: each level is its limit over its peak response (the optimum)."""
-    from workbench.excitation import design_amplitudes
+    from workbench.simulation.excitation import design_amplitudes
 
     T = 2000
     R = np.zeros((T, 3, 3))
@@ -131,7 +131,7 @@ def test_design_amplitudes_decoupled_channels_fill_their_limits(rng):
 
 
 def test_design_amplitudes_coupled_limits_and_offsets_are_met(rng):
-    from workbench.excitation import design_amplitudes
+    from workbench.simulation.excitation import design_amplitudes
 
     T, J, n_out = 3000, 4, 5
     R = rng.normal(0, 1, (T, J, n_out)) * rng.uniform(0.1, 2.0, (1, J, n_out))
@@ -149,7 +149,7 @@ def test_design_amplitudes_coupled_limits_and_offsets_are_met(rng):
 
 
 def test_design_amplitudes_rejects_bad_input(rng):
-    from workbench.excitation import design_amplitudes
+    from workbench.simulation.excitation import design_amplitudes
 
     R = rng.normal(size=(10, 2, 3))
     with pytest.raises(ValueError, match="limits"):

@@ -5,11 +5,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from workbench import identification as idf
-from workbench import rigid_body as rb
-from workbench.excitation import prbs_wrench
-from workbench.log_format import log_from_arrays
-from workbench.quaternion import (
+from workbench.core.tolerances import EXACT_ABS, EXACT_REL, IDENTIFICATION_EXACT_REL
+from workbench.identification import identification as idf
+from workbench.identification.log_format import log_from_arrays
+from workbench.model import rigid_body as rb
+from workbench.model.quaternion import (
     kinematics_body,
     quat_exp,
     quat_log,
@@ -17,7 +17,7 @@ from workbench.quaternion import (
     random_unit_quaternions,
     rotation_matrix,
 )
-from workbench.tolerances import EXACT_ABS, EXACT_REL, IDENTIFICATION_EXACT_REL
+from workbench.simulation.excitation import prbs_wrench
 
 
 def _step(params, dt, substeps, gains):

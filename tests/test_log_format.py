@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import scipy.io
 
-from workbench.log_format import (
+from workbench.core.tolerances import EXACT_ABS, EXACT_REL
+from workbench.identification.log_format import (
     IdentificationLog,
     LogFormatError,
     log_from_arrays,
@@ -14,8 +15,7 @@ from workbench.log_format import (
     read_log,
     write_log,
 )
-from workbench.quaternion import quat_exp
-from workbench.tolerances import EXACT_ABS, EXACT_REL
+from workbench.model.quaternion import quat_exp
 
 
 def make_columns(rng: np.random.Generator, n: int = 50) -> dict[str, np.ndarray]:

@@ -19,6 +19,7 @@ from lyapunov_reference import (
 )
 
 import workbench.lyapunov as lyap
+from workbench.core.tolerances import BRUTE_FORCE_REL, EXACT_ABS, EXACT_REL, SOS_AGREEMENT_REL
 from workbench.lyapunov import (
     Domain,
     check_candidate,
@@ -26,7 +27,6 @@ from workbench.lyapunov import (
     half_angle_substitution,
     region_of_attraction,
 )
-from workbench.tolerances import BRUTE_FORCE_REL, EXACT_ABS, EXACT_REL, SOS_AGREEMENT_REL
 
 
 def _eval(expr: ca.SX, x: ca.SX, pts: np.ndarray) -> np.ndarray:

@@ -10,6 +10,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from workbench.core.tolerances import EXACT_ABS, EXACT_REL
 from workbench.lyapunov.polynomial import (
     Polynomial,
     half_angle_substitution,
@@ -17,7 +18,6 @@ from workbench.lyapunov.polynomial import (
     polynomial_from_sx,
     polynomials_from_sx,
 )
-from workbench.tolerances import EXACT_ABS, EXACT_REL
 
 
 def test_exact_coefficients_of_simple_expression() -> None:

@@ -1,4 +1,4 @@
-"""Tests of workbench.multilink_observer: arm model properties, error dynamics, Theorem 4."""
+"""Tests of workbench.studies.multilink_observer: arm model properties, error dynamics, Theorem 4."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from workbench import multilink_observer as mo
+from workbench.studies import multilink_observer as mo
 
 
 def test_arm_validates() -> None:

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 import scipy.integrate
 
-from workbench.model_files import ModelFileError
-from workbench.observers import (
+from workbench.core.model_files import ModelFileError
+from workbench.core.tolerances import ESTIMATE_STEADY_STATE_REL, INTEGRATOR_REL
+from workbench.estimation.observers import (
     FLAG_NAMES,
     EstimatorModel,
     ObserverGains,
@@ -21,9 +22,8 @@ from workbench.observers import (
     load_observer_config,
     run_estimator,
 )
-from workbench.quaternion import quat_exp, quat_multiply, rotation_matrix
-from workbench.rigid_body import load_flotor
-from workbench.tolerances import ESTIMATE_STEADY_STATE_REL, INTEGRATOR_REL
+from workbench.model.quaternion import quat_exp, quat_multiply, rotation_matrix
+from workbench.model.rigid_body import load_flotor
 
 G = np.array([0.0, 0.0, -9.81])
 

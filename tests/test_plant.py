@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from workbench.quaternion import rotation_matrix
-from workbench.rigid_body import load_flotor
-from workbench.simulate import InitialState, Scenario, simulate
-from workbench.tolerances import CONSERVATION_REL, EXACT_REL
+from workbench.core.tolerances import CONSERVATION_REL, EXACT_REL
+from workbench.model.quaternion import rotation_matrix
+from workbench.model.rigid_body import load_flotor
+from workbench.simulation.simulate import InitialState, Scenario, simulate
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""Tests for workbench.proof_runner: result types, exact JSON data, exact linear algebra, discovery."""
+"""Tests for workbench.verification.proof_runner: result types, exact JSON data, exact linear algebra, discovery."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import casadi as ca
 import pytest
 
 from workbench.lyapunov import Polynomial
-from workbench.proof_runner import (
+from workbench.verification.proof_runner import (
     Obligation,
     ProofResult,
     counterexample_to_json,

@@ -17,9 +17,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from workbench.cli_lyapunov import verify_section
-from workbench.error_systems import printed_torque_error_system_3d, torque_error_system_3d_hemisphere
-from workbench.proof_runner import (
+from workbench.cli.lyapunov import verify_section
+from workbench.estimation.error_systems import (
+    printed_torque_error_system_3d,
+    torque_error_system_3d_hemisphere,
+)
+from workbench.report.section import read_section
+from workbench.verification.proof_runner import (
     ProofResult,
     discover_proof_files,
     polynomial_from_json,
@@ -27,7 +31,6 @@ from workbench.proof_runner import (
     run_proof_file,
     state_polynomials,
 )
-from workbench.report_section import read_section
 
 KP_F, KV_F, M = 25000.0, 200.0, 0.5
 KP_T, KV_T = 0.16, 0.45

@@ -6,8 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from workbench import quaternion as Q
-from workbench.tolerances import EXACT_REL
+from workbench.core.tolerances import EXACT_REL
+from workbench.model import quaternion as Q
 
 finite = st.floats(-1.0, 1.0, allow_nan=False)
 quats = (

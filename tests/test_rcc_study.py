@@ -1,4 +1,4 @@
-"""Tests of workbench.rcc_study: demonstrations and limits against the thesis's statements (Chapter 6)."""
+"""Tests of workbench.studies.rcc: demonstrations and limits against the thesis's statements (Chapter 6)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench import rcc_study
-from workbench.control import _LoopBuilder
-from workbench.report_section import read_section
-from workbench.units import CM
+from workbench.control.rcc import _LoopBuilder
+from workbench.core.units import CM
+from workbench.report.section import read_section
+from workbench.studies import rcc as rcc_study
 
 CLAIMS = (
     "Maximum stiffness 8000 N/m",
@@ -71,7 +71,7 @@ def test_lever_arm_carries_attitude_noise_into_the_coils() -> None:
     """p_R = p + R r_R: with the 16-bit sensor's attitude error the noise current grows with |r_R|."""
     from dataclasses import replace
 
-    from workbench.sensor import load_sensor_file
+    from workbench.model.sensor import load_sensor_file
 
     sn = load_sensor_file(rcc_study.SENSOR_16BIT)
     cfg = replace(

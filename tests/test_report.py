@@ -8,9 +8,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import pytest
 
-from workbench.report import THESIS_CLAIMS, build_report
-from workbench.report_render import find_chromium, render
-from workbench.report_section import Block, Claim, Section, read_section, write_section
+from workbench.report.assemble import THESIS_CLAIMS, build_report
+from workbench.report.render import find_chromium, render
+from workbench.report.section import Block, Claim, Section, read_section, write_section
 
 
 def make_section(tmp_path, key, with_claim=True):

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from workbench import rigid_body as rb
-from workbench.model_files import ModelFileError
-from workbench.quaternion import skew
-from workbench.tolerances import EXACT_REL
+from workbench.core.model_files import ModelFileError
+from workbench.core.tolerances import EXACT_REL
+from workbench.model import rigid_body as rb
+from workbench.model.quaternion import skew
 
 
 def random_params(rng: np.random.Generator) -> rb.FlotorParams:

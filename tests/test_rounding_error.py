@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from workbench.rounding_error import rounding_error_bound
+from workbench.codegen.rounding_error import rounding_error_bound
 
 F32 = np.float32
 _UNARY: dict[int, Any] = {

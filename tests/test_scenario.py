@@ -5,8 +5,8 @@ import shutil
 import numpy as np
 import pytest
 
-from workbench.model_files import ModelFileError
-from workbench.scenario import load_scenario
+from workbench.core.model_files import ModelFileError
+from workbench.simulation.scenario import load_scenario
 
 
 def test_builtin_scenario_loads_with_its_settings(models_dir):

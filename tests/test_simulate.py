@@ -5,12 +5,19 @@ import dataclasses
 import numpy as np
 import pytest
 
-from workbench.compiled import compiler_available
-from workbench.environment import ContactPlane, ImpulseWrench, StepWrench
-from workbench.pid import PIDGains, pid_controller
-from workbench.quaternion import quat_conjugate, quat_log, quat_multiply
-from workbench.rigid_body import load_flotor
-from workbench.simulate import InitialState, Scenario, SensorModel, SimulationResult, Simulator, simulate
+from workbench.core.compiled import compiler_available
+from workbench.model.environment import ContactPlane, ImpulseWrench, StepWrench
+from workbench.model.quaternion import quat_conjugate, quat_log, quat_multiply
+from workbench.model.rigid_body import load_flotor
+from workbench.simulation.pid import PIDGains, pid_controller
+from workbench.simulation.simulate import (
+    InitialState,
+    Scenario,
+    SensorModel,
+    SimulationResult,
+    Simulator,
+    simulate,
+)
 
 
 @pytest.fixture
@@ -153,7 +160,7 @@ def test_bad_scenarios_are_rejected(flotor):
 
 
 def test_excitation_force_point_adds_its_moment():
-    from workbench.simulate import Excitation
+    from workbench.simulation.simulate import Excitation
 
     at_origin = Excitation(0.5, 1e-3, 15.0, seed=2).samples(200, 500.0)
     r = (0.001, -0.002, 0.03)
@@ -167,7 +174,7 @@ def test_excitation_force_point_adds_its_moment():
 def test_controller_may_read_the_true_plant_state(flotor):
     import casadi as ca
 
-    from workbench.controller import PLANT_STATE_INPUT, STEP_INPUTS, STEP_OUTPUTS, ControllerModel
+    from workbench.model.controller import PLANT_STATE_INPUT, STEP_INPUTS, STEP_OUTPUTS, ControllerModel
 
     s, p, q, w, t, x = (
         ca.SX.sym(n, k) for n, k in (("s", 1), ("p", 3), ("q", 4), ("w", 6), ("t", 1), ("x", 13))
@@ -190,7 +197,7 @@ def test_controller_may_read_the_true_plant_state(flotor):
 
 
 def test_with_inputs_reuses_the_loop_only_when_it_may(pid_scenario):
-    from workbench.simulate import Excitation
+    from workbench.simulation.simulate import Excitation
 
     sim = Simulator(dataclasses.replace(pid_scenario, duration_s=0.2))
     varied = dataclasses.replace(pid_scenario, duration_s=0.3, seed=8, excitation=Excitation(0.1, 1e-4, 20.0))

@@ -1,4 +1,4 @@
-"""Tests of workbench.torque_atlas: nondimensionalisation, local certificates, regions, counterexamples."""
+"""Tests of workbench.studies.atlas: nondimensionalisation, local certificates, regions, counterexamples."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from workbench import torque_atlas as ta
-from workbench.error_systems import torque_error_system_3d
-from workbench.report_section import read_section
-from workbench.tolerances import ERROR_SYSTEM_IDENTITY_REL
+from workbench.core.tolerances import ERROR_SYSTEM_IDENTITY_REL
+from workbench.estimation.error_systems import torque_error_system_3d
+from workbench.report.section import read_section
+from workbench.studies.atlas import atlas as ta
 
 
 def test_thesis_gains_damping_ratio() -> None:

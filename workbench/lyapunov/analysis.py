@@ -33,6 +33,11 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import minimize
 
+from workbench.core.tolerances import (
+    FALSIFIER_MIN_RADIUS_REL,
+    LYAPUNOV_EPSILON,
+    ROA_BISECTION_REL,
+)
 from workbench.lyapunov.certificate import Certificate, validate, verified_positive_definite
 from workbench.lyapunov.polynomial import (
     Monomial,
@@ -42,11 +47,6 @@ from workbench.lyapunov.polynomial import (
     polynomials_from_sx,
 )
 from workbench.lyapunov.sos import BasisMethod, LinPoly, SOSProgram, SOSSolution
-from workbench.tolerances import (
-    FALSIFIER_MIN_RADIUS_REL,
-    LYAPUNOV_EPSILON,
-    ROA_BISECTION_REL,
-)
 
 __all__ = [
     "CandidateCheck",

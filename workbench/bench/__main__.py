@@ -1,0 +1,9 @@
+"""``python -m workbench.bench``: run the benchmarks."""
+
+import logging
+import sys
+
+from workbench.bench.main import main
+
+logging.basicConfig(level=logging.INFO, format="%(message)s")
+sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,112 @@
+"""Built-in resources found through the installed package, never through a checkout's layout.
+
+The repository keeps ``models/`` and ``proofs/`` at its top level; the package reaches them as
+``workbench/builtin/models`` and ``workbench/builtin/proofs`` (links in the source tree, copies in a wheel),
+and the C templates as ``workbench/codegen/templates``. :func:`builtin_path` turns a built-in name
+(``"scenarios/pid_hover"``, ``"observers.toml"``) into a path and lists the names that exist when it is not
+one; :func:`resolve_model_file` accepts either a path or such a name, as the command line does.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+__all__ = [
+    "ResourceError",
+    "builtin_names",
+    "builtin_path",
+    "describe_path",
+    "models_dir",
+    "proofs_dir",
+    "resolve_model_file",
+    "templates_dir",
+]
+
+
+class ResourceError(FileNotFoundError):
+    """A built-in resource does not exist; the message lists those that do."""
+
+
+def _package_dir(*parts: str) -> Path:
+    t = resources.files("workbench").joinpath(*parts)
+    if not isinstance(t, Path):  # pragma: no cover - a zipped install; wheels install unzipped
+        raise ResourceError(f"workbench is installed as an archive ({t}); install it unpacked (pip install)")
+    if not t.is_dir():
+        raise ResourceError(f"the installed package has no {'/'.join(parts)} directory at {t}")
+    return t
+
+
+def models_dir() -> Path:
+    """The built-in model files (``models/`` of the repository)."""
+    return _package_dir("builtin", "models")
+
+
+def proofs_dir() -> Path:
+    """The built-in proof files (``proofs/`` of the repository)."""
+    return _package_dir("builtin", "proofs")
+
+
+def templates_dir() -> Path:
+    """The hand-written C sources and build files copied next to the generated C."""
+    return _package_dir("codegen", "templates")
+
+
+def builtin_names(kind: str = "") -> list[str]:
+    """The built-in model files under ``models/<kind>`` as names without ``.toml`` (``"scenarios/x"``)."""
+    base = models_dir()
+    top = base / kind if kind else base
+    if not top.is_dir():
+        return []
+    return sorted(str(p.relative_to(base).with_suffix("")) for p in top.rglob("*.toml"))
+
+
+def builtin_path(name: str, kind: str = "") -> Path:
+    """The path of built-in model file ``name`` (with or without ``.toml``), looked up under ``models/<kind>``.
+
+    Raises
+    ------
+    ResourceError
+        No such built-in file; the message lists the built-in names of that kind.
+    """
+    base = models_dir()
+    rel = name if name.endswith(".toml") else f"{name}.toml"
+    for candidate in (base / kind / rel, base / rel):
+        if candidate.is_file():
+            return candidate
+    known = builtin_names(kind)
+    shown = [n.removeprefix(f"{kind}/") for n in known] if kind else known
+    where = f"models/{kind}" if kind else "models"
+    raise ResourceError(
+        f"{name!r} is neither a file nor a built-in name in {where}; built-in names: "
+        + (", ".join(shown) if shown else "(none)")
+    )
+
+
+def resolve_model_file(text: str | Path, kind: str = "") -> Path:
+    """``text`` as a path when it names an existing file, otherwise as a built-in name (see :func:`builtin_path`)."""
+    p = Path(text)
+    if p.is_file():
+        return p
+    if p.exists():
+        raise ResourceError(f"{p}: is a directory, expected a file")
+    return builtin_path(str(text), kind)
+
+
+def describe_path(path: str | Path) -> str:
+    """A path for reports: ``models/...`` or ``proofs/...`` for built-in files, else as given (no machine paths).
+
+    Built-in files are named as the repository names them, so a report reads the same from a checkout and
+    from an installed package.
+    """
+    p = Path(path)
+    for label, base in (("models", models_dir), ("proofs", proofs_dir)):
+        try:
+            root = base().resolve()
+        except ResourceError:
+            continue
+        try:
+            return str(Path(label) / p.resolve().relative_to(root))
+        except ValueError:
+            pass
+    return str(path)

@@ -1,0 +1,17 @@
+"""The thesis study, one module (or small package) per chapter or question, each a stage of ``make report``.
+
+Studies sit on top of the library and are never imported by it. Each is run as ``python -m
+workbench.studies.<name> OUT_DIR [--quick]`` (the identification study through ``workbench identify
+--study``) and writes a ``section.json`` for the report:
+
+* :mod:`~workbench.studies.flotor` -- the built-in simulated flotor and its actuation (Chapter 2, set-up);
+* :mod:`~workbench.studies.identification` -- inertial identification, Tables 2.2-2.8 (Chapter 2);
+* :mod:`~workbench.studies.estimators` -- force/torque estimators and corrected observers (Chapters 3, 5);
+* :mod:`~workbench.studies.rcc` -- the RCC law and its limits (Chapter 6);
+* :mod:`~workbench.studies.atlas` -- the stability atlas of the 3-D torque estimator (the open question);
+* :mod:`~workbench.studies.multilink_observer` -- the Nicosia-Tomei two-link observer check (Theorem 4).
+
+Importing this package imports none of them (each study loads heavy dependencies of its own).
+"""
+
+__all__ = ["atlas", "estimators", "flotor", "identification", "multilink_observer", "rcc"]

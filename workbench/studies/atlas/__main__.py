@@ -1,0 +1,5 @@
+"""``python -m workbench.studies.atlas OUT_DIR [--quick]``: the torque-estimator stability atlas."""
+
+from workbench.studies.atlas import main
+
+raise SystemExit(main())

@@ -1,0 +1,61 @@
+"""Proof obligations: the results and JSON certificates of the files in ``proofs/``, exact rational
+helpers, the runner, and the built-in error systems that typed candidates are checked on.
+
+Imports :mod:`workbench.lyapunov`, :mod:`workbench.estimation` and :mod:`workbench.core`.
+"""
+
+from workbench.verification.proof_runner import (
+    PROOFS_DIR,
+    VERDICTS,
+    Obligation,
+    ProofResult,
+    Stopwatch,
+    Times,
+    certificate_to_json,
+    counterexample_to_json,
+    discover_proof_files,
+    equilibrium_list,
+    exact_pd,
+    exact_quadratic_matrix,
+    fraction_text,
+    load_result,
+    parse_fraction,
+    pd_interval,
+    polynomial_from_json,
+    polynomial_text,
+    polynomial_to_json,
+    rational_unit_quaternion,
+    reevaluate_counterexample,
+    run_proof_file,
+    state_polynomials,
+    thesis_gains,
+    write_result,
+)
+
+__all__ = [
+    "PROOFS_DIR",
+    "VERDICTS",
+    "Obligation",
+    "ProofResult",
+    "Stopwatch",
+    "Times",
+    "certificate_to_json",
+    "counterexample_to_json",
+    "discover_proof_files",
+    "equilibrium_list",
+    "exact_pd",
+    "exact_quadratic_matrix",
+    "fraction_text",
+    "load_result",
+    "parse_fraction",
+    "pd_interval",
+    "polynomial_from_json",
+    "polynomial_text",
+    "polynomial_to_json",
+    "rational_unit_quaternion",
+    "reevaluate_counterexample",
+    "run_proof_file",
+    "state_polynomials",
+    "thesis_gains",
+    "write_result",
+]
