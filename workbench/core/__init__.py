@@ -10,6 +10,11 @@ from workbench.core.compiled import (
     compile_function,
     compiler_available,
 )
+from workbench.core.json_io import (
+    dumps,
+    jsonable,
+    write_json_atomic,
+)
 from workbench.core.model_files import (
     ModelFileError,
     get_bool,
@@ -21,19 +26,40 @@ from workbench.core.model_files import (
     read_toml,
     require_keys,
 )
+from workbench.core.resources import (
+    ResourceError,
+    builtin_names,
+    builtin_path,
+    describe_path,
+    models_dir,
+    proofs_dir,
+    resolve_model_file,
+    templates_dir,
+)
 
 __all__ = [
     "CompilerUnavailable",
     "ModelFileError",
+    "ResourceError",
+    "builtin_names",
+    "builtin_path",
     "cache_dir",
     "compile_function",
     "compiler_available",
+    "describe_path",
+    "dumps",
     "get_bool",
     "get_float",
     "get_int",
     "get_matrix",
     "get_str",
     "get_vector",
+    "jsonable",
+    "models_dir",
+    "proofs_dir",
     "read_toml",
     "require_keys",
+    "resolve_model_file",
+    "templates_dir",
+    "write_json_atomic",
 ]

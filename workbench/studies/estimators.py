@@ -43,6 +43,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from workbench.core.json_io import dumps
 from workbench.core.model_files import ModelFileError, read_toml, require_keys
 from workbench.core.resources import models_dir
 from workbench.core.tolerances import ESTIMATE_STEADY_STATE_REL, SETTLING_BAND_REL
@@ -1667,19 +1668,11 @@ def run_study(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
     result_json = {k: v for k, v in result.items() if k not in ("claims", "figure_captions")}
     result_json["claims"] = [c.__dict__ for c in result["claims"]]
     result_json["analysis"] = {k: v for k, v in analysis.items() if k != "force_bode"}
-    (out / "estimator_table.json").write_text(json.dumps(result_json, indent=1, default=_json_default))
+    (out / "estimator_table.json").write_text(dumps(result_json))
     (out / "estimator_table.md").write_text(_markdown(result))
     write_section(out, _section(result, out, quick, elapsed))
     log.info("estimator study written to %s in %.1f s", out, elapsed)
     return result
-
-
-def _json_default(x: Any) -> Any:
-    if isinstance(x, float) and math.isinf(x):
-        return "inf"
-    if isinstance(x, np.generic):
-        return x.item()
-    raise TypeError(f"not JSON serialisable: {type(x)}")
 
 
 def main(argv: list[str] | None = None) -> int:

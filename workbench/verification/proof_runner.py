@@ -28,7 +28,6 @@ import importlib.util
 import json
 import logging
 import math
-import os
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
@@ -40,6 +39,7 @@ from typing import Any, Literal, TypedDict
 import casadi as ca
 import numpy as np
 
+from workbench.core.json_io import write_json_atomic
 from workbench.core.resources import models_dir, proofs_dir
 from workbench.lyapunov import Certificate, Polynomial, polynomial_from_sx
 
@@ -264,11 +264,7 @@ def write_result(
         "wall_time_s": result.wall_time_s,
         "written_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    target = out_dir / f"{result.name}.json"
-    tmp = out_dir / f".{result.name}.json.tmp"
-    tmp.write_text(json.dumps(doc, indent=1, default=_json_default))
-    os.replace(tmp, target)
-    return target
+    return write_json_atomic(out_dir / f"{result.name}.json", doc)
 
 
 def load_result(path: Path) -> ProofResult:
@@ -292,16 +288,6 @@ def load_result(path: Path) -> ProofResult:
         return ProofResult.create(doc["proof"], doc["title"], doc["thesis"], obs, doc.get("notes", ()))
     except (OSError, KeyError, TypeError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path}: not a proof certificate ({exc})") from None
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, Fraction):
-        return fraction_text(obj)
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.floating | np.integer):
-        return obj.item()
-    raise TypeError(f"not JSON-serialisable: {type(obj).__name__}")
 
 
 class Times(TypedDict):

@@ -48,7 +48,6 @@ import hashlib
 import json
 import logging
 import math
-import os
 import shutil
 import time
 from collections.abc import Sequence
@@ -63,6 +62,7 @@ import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 
+from workbench.core.json_io import write_json_atomic
 from workbench.core.tolerances import ATLAS_CONVERGED_DISTANCE, ERROR_SYSTEM_IDENTITY_REL, LYAPUNOV_EPSILON
 from workbench.estimation.error_systems import printed_torque_error_system_3d, torque_error_system_3d
 from workbench.lyapunov import LinPoly, Polynomial, SOSProgram, monomials_up_to, polynomial_from_sx, validate
@@ -1163,31 +1163,15 @@ def _cells(quick: bool) -> list[CellSpec]:
     return cells
 
 
-def _write_json_atomic(path: Path, data: Any) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, default=_json_default))
-    os.replace(tmp, path)
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.floating | np.integer):
-        return o.item()
-    if isinstance(o, np.bool_):
-        return bool(o)
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
 def _cell_job(spec: CellSpec, config: AtlasConfig, cell_dir: str) -> str:
     """Worker entry point: analyse one cell and write its JSON (so a killed sweep resumes)."""
     logging.getLogger("cvxpy").setLevel(logging.WARNING)
     result = analyse_cell(spec, config)
     result["config_digest"] = config.digest()
     path = Path(cell_dir) / f"{spec.key}.json"
-    _write_json_atomic(path, result)
+    write_json_atomic(path, result)
     cx = Path(cell_dir) / f"{spec.key}.counterexample.json"
-    _write_json_atomic(
+    write_json_atomic(
         cx,
         {
             "cell": spec.key,
@@ -1895,7 +1879,7 @@ def run_atlas(
         "rotating_body": extras["rotating_body"],
         "multilink": extras.get("multilink"),
     }
-    _write_json_atomic(out / "torque3d_atlas.json", doc)
+    write_json_atomic(out / "torque3d_atlas.json", doc)
     atlas_figure(rows, out / "torque3d_atlas.png")
     cmd = f"python -m workbench.studies.atlas {out}{' --quick' if quick else ''}"
     _section(out, rows, extras, quick, cmd)
