@@ -62,7 +62,7 @@ def builtin_names(kind: str = "") -> list[str]:
 
 
 def builtin_path(name: str, kind: str = "") -> Path:
-    """The path of built-in model file ``name`` (with or without ``.toml``), looked up under ``models/<kind>``.
+    """The path of built-in model file ``name`` (``.toml`` optional), looked up under ``models/<kind>``.
 
     Raises
     ------
@@ -84,7 +84,7 @@ def builtin_path(name: str, kind: str = "") -> Path:
 
 
 def resolve_model_file(text: str | Path, kind: str = "") -> Path:
-    """``text`` as a path when it names an existing file, otherwise as a built-in name (see :func:`builtin_path`)."""
+    """``text`` as a path when it names an existing file, else as a built-in name (:func:`builtin_path`)."""
     p = Path(text)
     if p.is_file():
         return p
@@ -94,7 +94,7 @@ def resolve_model_file(text: str | Path, kind: str = "") -> Path:
 
 
 def describe_path(path: str | Path) -> str:
-    """A path for reports: ``models/...`` or ``proofs/...`` for built-in files, else as given (no machine paths).
+    """A path for reports: ``models/...`` or ``proofs/...`` for built-in files, else as given.
 
     Built-in files are named as the repository names them, so a report reads the same from a checkout and
     from an installed package.

@@ -69,7 +69,8 @@ COIL_NORMAL_NORM: Final = 1e-6
 
 # -- workbench.codegen (appended) --------------------------------------------------------------------------
 #: Largest fraction of random SIL samples left without a bound by a branch choice: a comparison within its
-#: rounding error of the threshold whose other branch gives no finite value (workbench.codegen.rounding_error);
+#: rounding error of the threshold whose other branch gives no finite value
+#: (workbench.codegen.rounding_error);
 #: such samples are excluded from the single-precision error check.
 CODEGEN_AMBIGUOUS_FRACTION_MAX: Final = 1e-3
 #: Closed loop flown by the single-precision C step: largest deviation of the flotor position from the

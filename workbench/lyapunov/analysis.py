@@ -39,6 +39,7 @@ from workbench.core.tolerances import (
     ROA_BISECTION_REL,
 )
 from workbench.lyapunov.certificate import Certificate, validate, verified_positive_definite
+from workbench.lyapunov.level_search import largest_certified_level
 from workbench.lyapunov.polynomial import (
     Monomial,
     Polynomial,
@@ -797,37 +798,22 @@ def region_of_attraction(
         claimed = sol.solved and sol.objective is not None and sol.objective >= 0
         return cert, claimed
 
-    best_rho, best_cert, raw = 0.0, None, 0.0
-    hi = rho_max if rho_max is not None else (rho_upper if rho_upper is not None else None)
-    lo = 0.0
-    if hi is None:
-        hi = 1.0
-        for _ in range(30):
-            cert, claimed = attempt(hi)
-            if claimed:
-                raw = max(raw, hi)
-            if cert.proved:
-                best_rho, best_cert, lo = hi, cert, hi
-                hi *= 2
-            else:
-                break
-    else:
-        cert, claimed = attempt(hi)
+    found: dict[float, Certificate] = {}
+    raw = 0.0
+
+    def proved_at(rho: float) -> bool:
+        nonlocal raw
+        cert, claimed = attempt(rho)
         if claimed:
-            raw = max(raw, hi)
+            raw = max(raw, rho)
         if cert.proved:
-            best_rho, best_cert, lo = hi, cert, hi
-    for _ in range(math.ceil(math.log2(1.0 / rel_tol)) + 4):
-        if best_rho >= hi or hi - lo <= rel_tol * hi:
-            break
-        mid = 0.5 * (lo + hi)
-        cert, claimed = attempt(mid)
-        if claimed:
-            raw = max(raw, mid)
-        if cert.proved:
-            best_rho, best_cert, lo = mid, cert, mid
-        else:
-            hi = mid
+            found[rho] = cert
+        return cert.proved
+
+    hi = rho_max if rho_max is not None else rho_upper
+    search = largest_certified_level(proved_at, hi=hi, rel_tol=rel_tol)
+    best_rho = search.level
+    best_cert = found.get(best_rho)
     return _roa_result(best_rho, best_cert, raw, "no level validated", ball, rho_upper, "bisection", timer)
 
 

@@ -19,6 +19,7 @@ from workbench.report.section import (
     Claim,
     Section,
     file_sha256,
+    input_hashes,
     read_section,
     write_section,
 )
@@ -32,6 +33,7 @@ __all__ = [
     "Section",
     "build_report",
     "file_sha256",
+    "input_hashes",
     "find_chromium",
     "read_section",
     "render",

@@ -12,11 +12,14 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-__all__ = ["Block", "Claim", "Section", "file_sha256", "read_section", "write_section"]
+from workbench.core.resources import describe_path
+
+__all__ = ["Block", "Claim", "Section", "file_sha256", "input_hashes", "read_section", "write_section"]
 
 Verdict = Literal["confirmed", "refuted", "not testable here", "partly confirmed"]
 
@@ -78,6 +81,18 @@ class Section:
 def file_sha256(path: str | Path) -> str:
     """First 16 hex digits of a file's SHA-256."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def input_hashes(paths: Iterable[str | Path]) -> dict[str, str]:
+    """The ``inputs`` of a section: each file as the repository names it (``models/...`` for built-in files,
+    see :func:`workbench.core.resources.describe_path`) with :func:`file_sha256`, in the order given.
+
+    A file that does not exist is recorded as ``"missing"`` rather than failing the stage after its work.
+    """
+    out: dict[str, str] = {}
+    for p in paths:
+        out[describe_path(p)] = file_sha256(p) if Path(p).is_file() else "missing"
+    return out
 
 
 def write_section(out_dir: str | Path, section: Section) -> Path:
