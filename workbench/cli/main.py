@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from workbench.core.model_files import ModelFileError
+from workbench.core.resources import ResourceError, builtin_names, resolve_model_file
 
 __all__ = ["main"]
 
@@ -35,7 +36,7 @@ STAGE_MODULES = (
 def _simulate(args: argparse.Namespace) -> int:
     from workbench.simulation.simulate import Simulator, load_scenario
 
-    scn = load_scenario(args.scenario)
+    scn = load_scenario(resolve_model_file(args.scenario, "scenarios"))
     sim = Simulator(scn, compiled=args.compiled)
     res = sim.run(progress=args.progress, seed=args.seed)
     out = Path(args.out) if args.out else Path("build") / "simulate" / scn.name
@@ -84,7 +85,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("simulate", help="run a scenario (models/scenarios/*.toml) and write NPZ and CSV")
-    p.add_argument("scenario", help="scenario TOML file")
+    p.add_argument(
+        "scenario",
+        help="scenario TOML file, or a built-in scenario's name: "
+        + ", ".join(n.removeprefix("scenarios/") for n in builtin_names("scenarios")),
+    )
     p.add_argument("--out", help="output path prefix (default build/simulate/<name>)")
     p.add_argument("--seed", type=int, default=None, help="override the sensor-noise seed")
     p.add_argument("--no-csv", action="store_true", help="write only the NPZ file")
@@ -127,6 +132,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     try:
         return int(args.func(args))
-    except ModelFileError as exc:
+    except (ModelFileError, ResourceError) as exc:
         print(f"workbench: error: {exc}", file=sys.stderr)
         return 2

@@ -15,7 +15,7 @@ __all__ = ["geometric_bisection"]
 def geometric_bisection(
     ok: Callable[[float], bool], lo: float, hi: float, rel: float, *, check_lo: bool = True
 ) -> float:
-    """Largest ``s`` in ``[lo, hi]`` with ``ok(s)``, to relative resolution ``rel`` (splits at ``sqrt(lo hi)``).
+    """Largest ``s`` in ``[lo, hi]`` with ``ok(s)``, to relative resolution ``rel`` (split at sqrt(lo hi)).
 
     Parameters
     ----------
