@@ -109,7 +109,11 @@ def largest_certified_level(
             return LevelSearch(best, failed, n)
     elif try_hi and run(hi):
         return LevelSearch(best, failed, n)
-    budget = steps if steps is not None else math.ceil(math.log2(1.0 / float(rel_tol))) + 4
+    if steps is not None:
+        budget = steps
+    else:
+        assert rel_tol is not None
+        budget = math.ceil(math.log2(1.0 / rel_tol)) + 4
     frac = first
     for _ in range(budget):
         if rel_tol is not None and hi - lo <= rel_tol * hi:
