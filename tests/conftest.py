@@ -1,12 +1,13 @@
-"""Shared fixtures: seeded generators and the repository's model paths (read-only)."""
+"""Shared fixtures: seeded generators and the built-in model files (read-only)."""
 
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-MODELS = ROOT / "models"
+from workbench.core.resources import models_dir
+
+MODELS = models_dir()
 
 
 @pytest.fixture
