@@ -23,13 +23,12 @@ __all__ = ["main"]
 
 log = logging.getLogger("workbench")
 
-#: Modules that add subcommands; each defines ``register(subparsers)``. Missing optional ones are skipped.
+#: Modules that add subcommands; each defines ``register(subparsers)``.
 STAGE_MODULES = (
     "workbench.cli.identify",
     "workbench.cli.control",
     "workbench.cli.codegen",
     "workbench.cli.lyapunov",
-    "workbench.cli_report",
 )
 
 
@@ -113,13 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_summary)
 
     for name in STAGE_MODULES:
-        try:
-            mod = importlib.import_module(name)
-        except ModuleNotFoundError as exc:
-            if exc.name != name:
-                raise
-            continue
-        mod.register(sub)
+        importlib.import_module(name).register(sub)
     return parser
 
 
