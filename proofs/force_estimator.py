@@ -37,11 +37,10 @@ from scipy.optimize import minimize_scalar
 
 from workbench.estimation.error_systems import force_error_system
 from workbench.lyapunov import Polynomial, check_candidate, find_lyapunov
-from workbench.verification.proof_runner import (
-    Obligation,
+from workbench.verification import (
+    ProofObligations,
     ProofResult,
     Stopwatch,
-    certificate_to_json,
     counterexample_to_json,
     equilibrium_list,
     exact_pd,
@@ -51,11 +50,10 @@ from workbench.verification.proof_runner import (
     polynomial_to_json,
     state_polynomials,
     thesis_gains,
-    write_result,
+    verdict_certificate_to_json,
 )
 
 NAME = "force_estimator"
-CERT = f"{NAME}.json"
 #: Flotor mass used with the Section 3.5 gains, kg (thesis Section 3.5: poles -200 +- 100i).
 MASS_KG = 0.5
 #: Fractions of a_max at which V2 is checked inside and outside the derived range.
@@ -185,8 +183,7 @@ def run(out_dir: Path) -> ProofResult:
     s = _system(m, kp, kv, [f0])
     x, eq, names = s["x"], s["eq"], list(s["sys"].state_names)
     f_polys = state_polynomials(s["sys"].f, x)
-    obs: list[Obligation] = []
-    det: dict[str, Any] = {}
+    proof = ProofObligations(NAME)
     radius = [4 * f0 / kp, 4 * kv * f0 / (m * kp)]
 
     # --- V1 -------------------------------------------------------------------------------------------
@@ -194,18 +191,13 @@ def run(out_dir: Path) -> ProofResult:
     V1 = _v1(s, m, kp)
     c1 = check_candidate(V1, s["sys"].f, x, equilibrium=eq, sample_radius=radius)
     w.add(c1.build_time_s, c1.solve_time_s)
-    obs.append(
-        Obligation.create(
-            "v1_positive_definite",
-            "V1 = 1/2 (m x'^T x' + kp y^T y) (4.36) is positive definite about the equilibrium",
-            c1.positive_definite.status,
-            c1.positive_definite.reason or "engine SOS certificate validated exactly",
-            f"{CERT}#v1_positive_definite",
-            **w.times(),
-        )
-    )
-    det["v1_positive_definite"] = (
-        certificate_to_json(c1.positive_definite.certificate) if c1.positive_definite.certificate else {}
+    proof.add(
+        "v1_positive_definite",
+        "V1 = 1/2 (m x'^T x' + kp y^T y) (4.36) is positive definite about the equilibrium",
+        c1.positive_definite.status,
+        c1.positive_definite.reason or "engine SOS certificate validated exactly",
+        verdict_certificate_to_json(c1.positive_definite),
+        watch=w,
     )
 
     w = Stopwatch()
@@ -215,41 +207,35 @@ def run(out_dir: Path) -> ProofResult:
         xdot_p = state_polynomials(s["xdot"], x)[0]
         residual = v1dot + xdot_p * xdot_p * Fraction(kv)
     identity = residual.is_zero()
-    obs.append(
-        Obligation.create(
-            "v1_derivative_semidefinite",
-            "V1' = -kv x'^T x' (4.37), hence V1' <= 0",
-            "proved" if identity else "refuted",
-            "exact polynomial identity V1' + kv x'^2 = 0 (rational arithmetic); the engine's own V' <= 0 SOS "
-            f"check says: {c1.derivative_negative_semidefinite.status} "
-            f"({c1.derivative_negative_semidefinite.reason or 'validated'})",
-            f"{CERT}#v1_derivative_semidefinite",
-            **w.times(),
-        )
+    proof.add(
+        "v1_derivative_semidefinite",
+        "V1' = -kv x'^T x' (4.37), hence V1' <= 0",
+        "proved" if identity else "refuted",
+        "exact polynomial identity V1' + kv x'^2 = 0 (rational arithmetic); the engine's own V' <= 0 SOS "
+        f"check says: {c1.derivative_negative_semidefinite.status} "
+        f"({c1.derivative_negative_semidefinite.reason or 'validated'})",
+        {
+            "V1dot": polynomial_to_json(v1dot, names),
+            "identity_residual_zero": identity,
+            "engine_nsd_status": c1.derivative_negative_semidefinite.status,
+            "engine_nsd_reason": c1.derivative_negative_semidefinite.reason,
+        },
+        watch=w,
     )
-    det["v1_derivative_semidefinite"] = {
-        "V1dot": polynomial_to_json(v1dot, names),
-        "identity_residual_zero": identity,
-        "engine_nsd_status": c1.derivative_negative_semidefinite.status,
-        "engine_nsd_reason": c1.derivative_negative_semidefinite.reason,
-    }
 
     # A state off the equilibrium with x' = 0: x_err = x* + 2^-12 m, v_err = (kv/m) x_err (exact products).
     xe = Fraction(eq[0]) + Fraction(1, 2**12)
     point = [xe, Fraction(kv) / Fraction(m) * xe]
     cx = counterexample_to_json(v1p, f_polys, names, point, kind="Vdot_zero")
-    obs.append(
-        Obligation.create(
-            "v1_not_strict",
-            "V1' is negative definite (it would give exponential stability directly)",
-            "refuted",
-            "exact counterexample: at x' = 0, y = 2^-12 m (off the equilibrium) V1' = 0 exactly; the thesis "
-            "says so too ([27]: V1 cannot show exponential stability)",
-            f"{CERT}#v1_not_strict",
-            key_numbers={"x_err_m": float(point[0]), "v_err_m_s": float(point[1]), "V1dot": cx["Vdot"]},
-        )
+    proof.add(
+        "v1_not_strict",
+        "V1' is negative definite (it would give exponential stability directly)",
+        "refuted",
+        "exact counterexample: at x' = 0, y = 2^-12 m (off the equilibrium) V1' = 0 exactly; the thesis "
+        "says so too ([27]: V1 cannot show exponential stability)",
+        {"counterexample": cx},
+        key_numbers={"x_err_m": float(point[0]), "v_err_m_s": float(point[1]), "V1dot": cx["Vdot"]},
     )
-    det["v1_not_strict"] = {"counterexample": cx}
 
     # --- V2: exact admissible range ------------------------------------------------------------------------
     w = Stopwatch()
@@ -279,43 +265,40 @@ def run(out_dir: Path) -> ProofResult:
             for r in (v_hi * (1 - just), v_hi * (1 + just), v_lo * (1 - just), v_lo * (1 + just))
         )
     ok_range = det_at_formula == 0 and det_at_zero == 0 and sharp and pd_sharp and float(d_hi) <= sqrt_kp_m
-    obs.append(
-        Obligation.create(
-            "v2_admissible_range",
-            "V2 (4.38) is positive definite iff a^2 < kp/m (4.40), and V2' < 0 iff 0 < a < a_max = "
-            "4 kp kv / (kv^2 + 4 m kp) (the bound after (4.41), garbled in the thesis)",
-            "proved" if ok_range else "refuted",
-            "exact rational pivots of the quadratic-form matrices (affine in a), bisected to 2^-60; the "
-            "closed "
-            "form is a root of det(-V2') exactly and the definiteness changes there; a_max <= sqrt(kp/m) "
-            "(AM-GM, equality at critical damping), so the positivity bound (4.40) never binds"
-            if ok_range
-            else "the derived range does not match the closed forms (see details)",
-            f"{CERT}#v2_admissible_range",
-            **w.times(),
-            key_numbers={
-                "a_min_Vdot": float(d_lo),
-                "a_max_Vdot": float(d_hi),
-                "a_max_formula": float(a_formula),
-                "a_bound_V_pd_derived": float(v_hi),
-                "a_bound_V_pd_thesis_sqrt_kp_m": sqrt_kp_m,
-            },
-        )
+    proof.add(
+        "v2_admissible_range",
+        "V2 (4.38) is positive definite iff a^2 < kp/m (4.40), and V2' < 0 iff 0 < a < a_max = "
+        "4 kp kv / (kv^2 + 4 m kp) (the bound after (4.41), garbled in the thesis)",
+        "proved" if ok_range else "refuted",
+        "exact rational pivots of the quadratic-form matrices (affine in a), bisected to 2^-60; the "
+        "closed "
+        "form is a root of det(-V2') exactly and the definiteness changes there; a_max <= sqrt(kp/m) "
+        "(AM-GM, equality at critical damping), so the positivity bound (4.40) never binds"
+        if ok_range
+        else "the derived range does not match the closed forms (see details)",
+        {
+            "matrix_V2_a0": [[fraction_text(v) for v in r] for r in mv0],
+            "matrix_V2_da": [[fraction_text(v) for v in r] for r in mv1],
+            "matrix_minus_V2dot_a0": [[fraction_text(v) for v in r] for r in md0],
+            "matrix_minus_V2dot_da": [[fraction_text(v) for v in r] for r in md1],
+            "coordinates": "z = x - x* in (x_err, v_err)",
+            "a_max_formula_exact": fraction_text(a_formula),
+            "det_minus_V2dot_at_a_max_formula": fraction_text(det_at_formula),
+            "det_minus_V2dot_at_0": fraction_text(det_at_zero),
+            "definiteness_changes_at_a_max": sharp,
+            "V2_pd_interval": [float(v_lo), float(v_hi)],
+            "V2dot_nd_interval": [float(d_lo), float(d_hi)],
+            "thesis_4_40": "0 < a^2 < kp/m (equation key); the OCR of (4.40) is garbled",
+        },
+        watch=w,
+        key_numbers={
+            "a_min_Vdot": float(d_lo),
+            "a_max_Vdot": float(d_hi),
+            "a_max_formula": float(a_formula),
+            "a_bound_V_pd_derived": float(v_hi),
+            "a_bound_V_pd_thesis_sqrt_kp_m": sqrt_kp_m,
+        },
     )
-    det["v2_admissible_range"] = {
-        "matrix_V2_a0": [[fraction_text(v) for v in r] for r in mv0],
-        "matrix_V2_da": [[fraction_text(v) for v in r] for r in mv1],
-        "matrix_minus_V2dot_a0": [[fraction_text(v) for v in r] for r in md0],
-        "matrix_minus_V2dot_da": [[fraction_text(v) for v in r] for r in md1],
-        "coordinates": "z = x - x* in (x_err, v_err)",
-        "a_max_formula_exact": fraction_text(a_formula),
-        "det_minus_V2dot_at_a_max_formula": fraction_text(det_at_formula),
-        "det_minus_V2dot_at_0": fraction_text(det_at_zero),
-        "definiteness_changes_at_a_max": sharp,
-        "V2_pd_interval": [float(v_lo), float(v_hi)],
-        "V2dot_nd_interval": [float(d_lo), float(d_hi)],
-        "thesis_4_40": "0 < a^2 < kp/m (equation key); the OCR of (4.40) is garbled",
-    }
 
     # --- V2 by the engine, inside and outside ---------------------------------------------------------------
     for frac in A_INSIDE:
@@ -324,34 +307,27 @@ def run(out_dir: Path) -> ProofResult:
         c2 = check_candidate(_v2(s, m, kp, a), s["sys"].f, x, equilibrium=eq, sample_radius=radius)
         w.add(c2.build_time_s, c2.solve_time_s)
         tag = f"v2_inside_{frac.numerator}_{frac.denominator}"
-        obs.append(
-            Obligation.create(
-                tag,
-                f"V2 with a = {frac} a_max = {a:.6g} 1/s is a strict Lyapunov function (global exponential "
-                "stability)",
-                c2.status,
-                f"engine: V > 0 {c2.positive_definite.status}, V' < 0 "
-                f"{c2.derivative_negative_definite.status}"
-                + (
-                    f" ({c2.derivative_negative_definite.reason})"
-                    if c2.derivative_negative_definite.reason
-                    else ""
-                ),
-                f"{CERT}#{tag}",
-                **w.times(),
-                key_numbers={"a_1_s": a},
-            )
+        proof.add(
+            tag,
+            f"V2 with a = {frac} a_max = {a:.6g} 1/s is a strict Lyapunov function (global exponential "
+            "stability)",
+            c2.status,
+            f"engine: V > 0 {c2.positive_definite.status}, V' < 0 "
+            f"{c2.derivative_negative_definite.status}"
+            + (
+                f" ({c2.derivative_negative_definite.reason})"
+                if c2.derivative_negative_definite.reason
+                else ""
+            ),
+            {
+                "a": a,
+                "V": polynomial_to_json(state_polynomials([_v2(s, m, kp, a)], x)[0], names),
+                "positive_definite": verdict_certificate_to_json(c2.positive_definite),
+                "derivative_negative_definite": verdict_certificate_to_json(c2.derivative_negative_definite),
+            },
+            watch=w,
+            key_numbers={"a_1_s": a},
         )
-        det[tag] = {
-            "a": a,
-            "V": polynomial_to_json(state_polynomials([_v2(s, m, kp, a)], x)[0], names),
-            "positive_definite": certificate_to_json(c2.positive_definite.certificate)
-            if c2.positive_definite.certificate
-            else {},
-            "derivative_negative_definite": certificate_to_json(c2.derivative_negative_definite.certificate)
-            if c2.derivative_negative_definite.certificate
-            else {},
-        }
 
     a_out = float(a_formula * A_OUTSIDE)
     w = Stopwatch()
@@ -366,22 +342,19 @@ def run(out_dir: Path) -> ProofResult:
         # A step along the eigenvector (unit length in metres and m/s; V2' is homogeneous in z).
         pt = [Fraction(eq[i]) + Fraction(float(vec[i, -1] * 2.0**-10)) for i in range(2)]
         cx2 = counterexample_to_json(v2p, f_polys, names, pt)
-    obs.append(
-        Obligation.create(
-            "v2_outside",
-            f"V2 with a = {A_OUTSIDE} a_max = {a_out:.6g} 1/s has V2' < 0",
-            "refuted",
-            f"exact counterexample along the positive eigenvector of V2' (largest eigenvalue {lam[-1]:.4g}); "
-            f"the engine's falsifier {'agrees' if c3.status == 'refuted' else 'says ' + c3.status}",
-            f"{CERT}#v2_outside",
-            **w.times(),
-            key_numbers={"a_1_s": a_out, "Vdot": cx2["Vdot"]},
-        )
+    proof.add(
+        "v2_outside",
+        f"V2 with a = {A_OUTSIDE} a_max = {a_out:.6g} 1/s has V2' < 0",
+        "refuted",
+        f"exact counterexample along the positive eigenvector of V2' (largest eigenvalue {lam[-1]:.4g}); "
+        f"the engine's falsifier {'agrees' if c3.status == 'refuted' else 'says ' + c3.status}",
+        {
+            "counterexample": cx2,
+            "engine_counterexamples": [asdict(c) for c in c3.counterexamples],
+        },
+        watch=w,
+        key_numbers={"a_1_s": a_out, "Vdot": cx2["Vdot"]},
     )
-    det["v2_outside"] = {
-        "counterexample": cx2,
-        "engine_counterexamples": [asdict(c) for c in c3.counterexamples],
-    }
 
     # --- three axes at once ---------------------------------------------------------------------------------
     f03 = [kp * 2.0**-10, -kp * 2.0**-11, kp * 2.0**-12]
@@ -396,22 +369,17 @@ def run(out_dir: Path) -> ProofResult:
         sample_radius=[radius[0]] * 3 + [radius[1]] * 3,
     )
     w.add(c4.build_time_s, c4.solve_time_s)
-    obs.append(
-        Obligation.create(
-            "v2_three_axes",
-            "V2 with a = a_max/2 on all three axes (f0 in 3-D) is a strict Lyapunov function",
-            c4.status,
-            f"engine: V > 0 {c4.positive_definite.status}, V' < 0 {c4.derivative_negative_definite.status}",
-            f"{CERT}#v2_three_axes",
-            **w.times(),
-        )
+    proof.add(
+        "v2_three_axes",
+        "V2 with a = a_max/2 on all three axes (f0 in 3-D) is a strict Lyapunov function",
+        c4.status,
+        f"engine: V > 0 {c4.positive_definite.status}, V' < 0 {c4.derivative_negative_definite.status}",
+        {
+            "f0_N": f03,
+            "derivative_negative_definite": verdict_certificate_to_json(c4.derivative_negative_definite),
+        },
+        watch=w,
     )
-    det["v2_three_axes"] = {
-        "f0_N": f03,
-        "derivative_negative_definite": certificate_to_json(c4.derivative_negative_definite.certificate)
-        if c4.derivative_negative_definite.certificate
-        else {},
-    }
 
     # --- rates ----------------------------------------------------------------------------------------------
     w = Stopwatch()
@@ -450,33 +418,30 @@ def run(out_dir: Path) -> ProofResult:
         and exact_pd(_at(mv0, mv1, a_best))[0]
     )
     lmi_ok = lmi["P"] is not None
-    obs.append(
-        Obligation.create(
-            "exponential_rate",
-            "Best exponential rate alpha (|x(t) - x*| <= C exp(-alpha t)) certified by a quadratic Lyapunov "
-            "function (LMI A^T P + P A + 2 alpha P < 0), against the eigenvalues; and the best rate of the "
-            "thesis's V2 family",
-            "proved" if lmi_ok and cert_v2 else "numerical",
-            "LMI P and the V2 rate validated by exact rational pivots; no quadratic V can certify more than "
-            "the spectral abscissa -max Re(lambda)"
-            if lmi_ok and cert_v2
-            else "no validated LMI certificate (solver statuses in details)",
-            f"{CERT}#exponential_rate",
-            **w.times(),
-            key_numbers={
-                "lmi_rate_1_s": lmi["lmi_rate_1_s"],
-                "true_rate_1_s": lmi["true_rate_1_s"],
-                "v2_family_best_rate_1_s": float(rate_v2),
-                "v2_family_best_a_1_s": float(a_best),
-                "kv_over_2m_1_s": kv / (2 * m),
-            },
-        )
+    proof.add(
+        "exponential_rate",
+        "Best exponential rate alpha (|x(t) - x*| <= C exp(-alpha t)) certified by a quadratic Lyapunov "
+        "function (LMI A^T P + P A + 2 alpha P < 0), against the eigenvalues; and the best rate of the "
+        "thesis's V2 family",
+        "proved" if lmi_ok and cert_v2 else "numerical",
+        "LMI P and the V2 rate validated by exact rational pivots; no quadratic V can certify more than "
+        "the spectral abscissa -max Re(lambda)"
+        if lmi_ok and cert_v2
+        else "no validated LMI certificate (solver statuses in details)",
+        {
+            **lmi,
+            "A_exact": [[fraction_text(v) for v in r] for r in a_exact],
+            "v2_family": {"a": float(a_best), "rate": float(rate_v2), "validated": cert_v2},
+        },
+        watch=w,
+        key_numbers={
+            "lmi_rate_1_s": lmi["lmi_rate_1_s"],
+            "true_rate_1_s": lmi["true_rate_1_s"],
+            "v2_family_best_rate_1_s": float(rate_v2),
+            "v2_family_best_a_1_s": float(a_best),
+            "kv_over_2m_1_s": kv / (2 * m),
+        },
     )
-    det["exponential_rate"] = {
-        **lmi,
-        "A_exact": [[fraction_text(v) for v in r] for r in a_exact],
-        "v2_family": {"a": float(a_best), "rate": float(rate_v2), "validated": cert_v2},
-    }
 
     # --- a search, for comparison -------------------------------------------------------------------------
     z = ca.SX.sym("z", 2)
@@ -484,22 +449,21 @@ def run(out_dir: Path) -> ProofResult:
     w = Stopwatch()
     search = find_lyapunov(fz, z, 2)
     w.add(search.build_time_s, search.solve_time_s)
-    obs.append(
-        Obligation.create(
-            "quadratic_search",
-            "A quadratic Lyapunov function exists (search by the engine, no cross-term guess)",
-            "proved"
-            if search.status == "proved"
-            else ("open" if search.status == "no_certificate" else "numerical"),
-            search.verdict + (f" ({search.reason})" if search.reason else ""),
-            f"{CERT}#quadratic_search",
-            **w.times(),
-        )
+    proof.add(
+        "quadratic_search",
+        "A quadratic Lyapunov function exists (search by the engine, no cross-term guess)",
+        "proved"
+        if search.status == "proved"
+        else ("open" if search.status == "no_certificate" else "numerical"),
+        search.verdict + (f" ({search.reason})" if search.reason else ""),
+        {
+            "verdict": search.verdict,
+            "V": polynomial_to_json(search.V_polynomial, ["z_x_err", "z_v_err"])
+            if search.V_polynomial
+            else None,
+        },
+        watch=w,
     )
-    det["quadratic_search"] = {
-        "verdict": search.verdict,
-        "V": polynomial_to_json(search.V_polynomial, ["z_x_err", "z_v_err"]) if search.V_polynomial else None,
-    }
 
     notes = (
         "Derived and thesis agree: V1' = -kv x'^2 (4.37); V2 > 0 iff a^2 < kp/m (the equation key's (4.40)); "
@@ -515,11 +479,13 @@ def run(out_dir: Path) -> ProofResult:
         "Engine limitation: the V' <= 0 check cannot validate a necessarily singular Gram matrix (here "
         "-V1' = kv x'^2, rank one); V1' <= 0 is proved by the exact identity instead.",
     )
-    result = ProofResult.create(
-        NAME, "Force estimator: Lyapunov functions V1 and V2", "Section 4.2, (4.36)-(4.41)", obs, notes
+    return proof.write(
+        out_dir,
+        "Force estimator: Lyapunov functions V1 and V2",
+        "Section 4.2, (4.36)-(4.41)",
+        {"m_kg": m, "kp_N_m": kp, "kv_N_s_m": kv, "f0_N": f0, "f0_3d_N": f03},
+        notes,
     )
-    write_result(out_dir, result, det, {"m_kg": m, "kp_N_m": kp, "kv_N_s_m": kv, "f0_N": f0, "f0_3d_N": f03})
-    return result
 
 
 def _linear(row: list[Fraction]) -> Polynomial:

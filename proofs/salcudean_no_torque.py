@@ -1,9 +1,9 @@
 """Salcudean's observer with no environment torque: thesis Section 4.3.2, (4.63)-(4.68), unit sphere J = I.
 
 Both error systems are checked: the DERIVED one
-(:func:`workbench.estimation.error_systems.torque_error_system_3d_hemisphere`, ``e' = 1/2 [e0 I + [e x]] Omega``)
-and the PRINTED (4.60) (``e' = 1/2 [e0 I - [e x]] Omega``), each on the hemisphere ``e0 >= 0`` with
-``sgn(e0) = +1`` (polynomial) and the unit-quaternion constraint
+(:func:`workbench.estimation.error_systems.torque_error_system_3d_hemisphere`,
+``e' = 1/2 [e0 I + [e x]] Omega``) and the PRINTED (4.60) (``e' = 1/2 [e0 I - [e x]] Omega``), each on
+the hemisphere ``e0 >= 0`` with ``sgn(e0) = +1`` (polynomial) and the unit-quaternion constraint
 ``e0^2 + e^T e = 1``. ``Omega = J^-1 (mu - kv e sgn e0)`` is the error frame's angular velocity (it equals
 (4.58) on the printed system; the candidates use only ``|Omega|^2`` and ``e^T Omega``, which are the same for
 (4.58) applied to the derived system, since ``[e0 I - [e x]]^-1 [e0 I + [e x]]`` is a rotation fixing ``e``).
@@ -34,11 +34,10 @@ from workbench.estimation.error_systems import (
     torque_error_system_3d_hemisphere,
 )
 from workbench.lyapunov import Domain, check_candidate
-from workbench.verification.proof_runner import (
-    Obligation,
+from workbench.verification import (
+    ProofObligations,
     ProofResult,
     Stopwatch,
-    certificate_to_json,
     counterexample_to_json,
     exact_pd,
     exact_quadratic_matrix,
@@ -48,11 +47,10 @@ from workbench.verification.proof_runner import (
     rational_unit_quaternion,
     state_polynomials,
     thesis_gains,
-    write_result,
+    verdict_certificate_to_json,
 )
 
 NAME = "salcudean_no_torque"
-CERT = f"{NAME}.json"
 EQ = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
 #: Lower edge of the cap on which the engine's standard margin eps |x - x*|^2 is attainable.
 CAP_E0 = 0.1
@@ -134,8 +132,7 @@ def run(out_dir: Path) -> ProofResult:
     _, e0, e, _ = _parts(ref, kv)
     sphere = e0**2 + ca.dot(e, e) - 1
     h_poly, g_poly = state_polynomials([sphere, e0], x)
-    obs: list[Obligation] = []
-    det: dict[str, Any] = {}
+    proof = ProofObligations(NAME)
     kp_q, kv_q = Fraction(kp), Fraction(kv)
     a_formula = 4 * kp_q * kv_q / (kv_q**2 + 4 * kp_q)  # (4.67) at e0 = 1, the worst case
     a_in, a_out = float(a_formula * A_INSIDE), float(a_formula * A_OUTSIDE)
@@ -147,18 +144,15 @@ def run(out_dir: Path) -> ProofResult:
         _, s_e0, _, om = _parts(sys, kv)
         target = state_polynomials([-kv / 2 * s_e0 * ca.dot(om, om)], sys.states)[0]
         v1_ok[label] = (_vdot(sys, candidate_v1(sys, kp, kv)) - target).is_zero()
-    obs.append(
-        Obligation.create(
-            "v1_semidefinite",
-            "With tau0 = 0, V1 (4.63) has V1' = -(kv/2) e0 |Omega|^2 (4.64) <= 0 on e0 >= 0 (derived "
-            "and printed)",
-            "proved" if all(v1_ok.values()) else "refuted",
-            "exact polynomial identity on both systems (the [e x] Omega term is orthogonal to Omega)",
-            f"{CERT}#v1_semidefinite",
-            **w.times(),
-        )
+    proof.add(
+        "v1_semidefinite",
+        "With tau0 = 0, V1 (4.63) has V1' = -(kv/2) e0 |Omega|^2 (4.64) <= 0 on e0 >= 0 (derived "
+        "and printed)",
+        "proved" if all(v1_ok.values()) else "refuted",
+        "exact polynomial identity on both systems (the [e x] Omega term is orthogonal to Omega)",
+        {"identity_holds": v1_ok},
+        watch=w,
     )
-    det["v1_semidefinite"] = {"identity_holds": v1_ok}
 
     # --- the exact range of a ------------------------------------------------------------------------------
     w = Stopwatch()
@@ -197,35 +191,32 @@ def run(out_dir: Path) -> ProofResult:
         )
         v_lo, v_hi = pd_interval(lambda a: _at(mv0, mv1, a), a_formula / 2, -10 * kv_q, 10 * kv_q)
     ok = same and affine_e0 and all(r["sharp"] for r in ranges.values())
-    obs.append(
-        Obligation.create(
-            "v2_admissible_range",
-            "V2 (4.65) > 0 iff a^2 < kp, and V2' (4.67) < 0 for 0 < a < 4 kp kv/(e0 kv^2 + 4 kp) (worst "
-            "case e0 = 1)",
-            "proved" if ok else "refuted",
-            "exact rational pivots of the quadratic forms (V2 in (mu, e0 - 1, e); -V2' in (mu, e) at "
-            "fixed e0), "
-            "bisected; the thesis's bound is where the definiteness changes exactly, at e0 = 1 and e0 = 1/2; "
-            "V2' is identical on the derived and printed systems and affine in e0"
-            if ok
-            else "mismatch (see details)",
-            f"{CERT}#v2_admissible_range",
-            **w.times(),
-            key_numbers={
-                "a_max_e0_1": ranges["1"]["hi"],
-                "a_max_thesis_e0_1": ranges["1"]["thesis_formula"],
-                "a_max_e0_half": ranges["1/2"]["hi"],
-                "a_bound_V_pd": float(v_hi),
-                "sqrt_kp": float(np.sqrt(kp)),
-            },
-        )
+    proof.add(
+        "v2_admissible_range",
+        "V2 (4.65) > 0 iff a^2 < kp, and V2' (4.67) < 0 for 0 < a < 4 kp kv/(e0 kv^2 + 4 kp) (worst "
+        "case e0 = 1)",
+        "proved" if ok else "refuted",
+        "exact rational pivots of the quadratic forms (V2 in (mu, e0 - 1, e); -V2' in (mu, e) at "
+        "fixed e0), "
+        "bisected; the thesis's bound is where the definiteness changes exactly, at e0 = 1 and e0 = 1/2; "
+        "V2' is identical on the derived and printed systems and affine in e0"
+        if ok
+        else "mismatch (see details)",
+        {
+            "Vdot_same_on_derived_and_printed": same,
+            "Vdot_affine_in_e0": affine_e0,
+            "ranges_by_e0": ranges,
+            "V2_pd_interval": [float(v_lo), float(v_hi)],
+        },
+        watch=w,
+        key_numbers={
+            "a_max_e0_1": ranges["1"]["hi"],
+            "a_max_thesis_e0_1": ranges["1"]["thesis_formula"],
+            "a_max_e0_half": ranges["1/2"]["hi"],
+            "a_bound_V_pd": float(v_hi),
+            "sqrt_kp": float(np.sqrt(kp)),
+        },
     )
-    det["v2_admissible_range"] = {
-        "Vdot_same_on_derived_and_printed": same,
-        "Vdot_affine_in_e0": affine_e0,
-        "ranges_by_e0": ranges,
-        "V2_pd_interval": [float(v_lo), float(v_hi)],
-    }
 
     # --- V2 positive definite on the hemisphere (engine) ----------------------------------------------------
     a = a_in
@@ -234,21 +225,14 @@ def run(out_dir: Path) -> ProofResult:
     w = Stopwatch()
     c_h = check_candidate(V2, ref.f, x, hemi, equilibrium=EQ)
     w.add(c_h.build_time_s, c_h.solve_time_s)
-    obs.append(
-        Obligation.create(
-            "v2_positive_definite",
-            f"V2 with a = a_max/2 = {a:.6g} is positive definite on the hemisphere e0 >= 0 of the unit "
-            "sphere",
-            c_h.positive_definite.status,
-            c_h.positive_definite.reason
-            or "engine SOS certificate (S-procedure with e0 >= 0 and the unit-norm "
-            "equality) validated exactly",
-            f"{CERT}#v2_positive_definite",
-            **w.times(),
-        )
-    )
-    det["v2_positive_definite"] = (
-        certificate_to_json(c_h.positive_definite.certificate) if c_h.positive_definite.certificate else {}
+    proof.add(
+        "v2_positive_definite",
+        f"V2 with a = a_max/2 = {a:.6g} is positive definite on the hemisphere e0 >= 0 of the unit sphere",
+        c_h.positive_definite.status,
+        c_h.positive_definite.reason
+        or "engine SOS certificate (S-procedure with e0 >= 0 and the unit-norm equality) validated exactly",
+        verdict_certificate_to_json(c_h.positive_definite),
+        watch=w,
     )
 
     # --- V2' < 0 --------------------------------------------------------------------------------------------
@@ -267,37 +251,32 @@ def run(out_dir: Path) -> ProofResult:
         end0 = at0 == expected0
         end1, piv = exact_pd(_fix_e0(-vd, Fraction(1)))
     ok_nd = same_a and end0 and end1 and _e0_degree(vd) <= 1
-    obs.append(
-        Obligation.create(
-            "v2_derivative_negative",
-            "V2' < 0 on the closed hemisphere 0 <= e0 <= 1 of the unit sphere, off the equilibrium "
-            "(4.67), on "
-            "the derived and the printed system",
-            "proved" if ok_nd else "numerical",
-            "V2' is affine in e0 (exact), so -V2' = (1 - e0) L0 + e0 L1 with L0 = (a kp/2)|e|^2 (exact; "
-            "> 0 at "
-            "e0 = 0 where |e| = 1) and L1 a positive definite quadratic form in (mu, e) (exact pivots); "
-            "also the "
-            f"engine's certificate V' <= -eps|x - x*|^2 on the cap e0 >= {CAP_E0}: "
-            f"{c_c.derivative_negative_definite.status}. (On the whole hemisphere that margin is "
-            "unattainable: "
-            "the e0 |Omega|^2 term vanishes at e0 = 0.) V2' is the same polynomial on both systems"
-            if ok_nd
-            else "the endpoint argument failed (see details)",
-            f"{CERT}#v2_derivative_negative",
-            **w.times(),
-            key_numbers={"a": a, "min_pivot_e0_1": float(min(piv))},
-        )
+    proof.add(
+        "v2_derivative_negative",
+        "V2' < 0 on the closed hemisphere 0 <= e0 <= 1 of the unit sphere, off the equilibrium "
+        "(4.67), on "
+        "the derived and the printed system",
+        "proved" if ok_nd else "numerical",
+        "V2' is affine in e0 (exact), so -V2' = (1 - e0) L0 + e0 L1 with L0 = (a kp/2)|e|^2 (exact; "
+        "> 0 at "
+        "e0 = 0 where |e| = 1) and L1 a positive definite quadratic form in (mu, e) (exact pivots); "
+        "also the "
+        f"engine's certificate V' <= -eps|x - x*|^2 on the cap e0 >= {CAP_E0}: "
+        f"{c_c.derivative_negative_definite.status}. (On the whole hemisphere that margin is "
+        "unattainable: "
+        "the e0 |Omega|^2 term vanishes at e0 = 0.) V2' is the same polynomial on both systems"
+        if ok_nd
+        else "the endpoint argument failed (see details)",
+        {
+            "Vdot": polynomial_to_json(vd, names),
+            "same_on_printed": same_a,
+            "e0_0_matrix_is_akp_over_2_on_e": end0,
+            "e0_1_pivots": [fraction_text(p) for p in piv],
+            "cap_certificate": verdict_certificate_to_json(c_c.derivative_negative_definite),
+        },
+        watch=w,
+        key_numbers={"a": a, "min_pivot_e0_1": float(min(piv))},
     )
-    det["v2_derivative_negative"] = {
-        "Vdot": polynomial_to_json(vd, names),
-        "same_on_printed": same_a,
-        "e0_0_matrix_is_akp_over_2_on_e": end0,
-        "e0_1_pivots": [fraction_text(p) for p in piv],
-        "cap_certificate": certificate_to_json(c_c.derivative_negative_definite.certificate)
-        if c_c.derivative_negative_definite.certificate
-        else {},
-    }
 
     # --- outside the range: a counterexample near the equilibrium -------------------------------------------
     w = Stopwatch()
@@ -314,24 +293,21 @@ def run(out_dir: Path) -> ProofResult:
             fp = state_polynomials(sys.f, sys.states)
             vp = state_polynomials([candidate_v2(sys, kp, kv, a_out)], sys.states)[0]
             cxs[lab] = counterexample_to_json(vp, fp, names, pt, [g_poly], [h_poly])
-    obs.append(
-        Obligation.create(
-            "v2_outside",
-            f"V2 with a = {A_OUTSIDE} a_max = {a_out:.6g} has V2' < 0 near the equilibrium",
-            "refuted",
-            "exact counterexample on the unit sphere (rational point), e0 > 0, along the positive "
-            "eigenvector of "
-            "V2' at e0 = 1; V2' > 0 on both systems",
-            f"{CERT}#v2_outside",
-            **w.times(),
-            key_numbers={
-                "a": a_out,
-                "Vdot_derived": cxs["derived"]["Vdot"],
-                "Vdot_printed": cxs["printed"]["Vdot"],
-            },
-        )
+    proof.add(
+        "v2_outside",
+        f"V2 with a = {A_OUTSIDE} a_max = {a_out:.6g} has V2' < 0 near the equilibrium",
+        "refuted",
+        "exact counterexample on the unit sphere (rational point), e0 > 0, along the positive "
+        "eigenvector of "
+        "V2' at e0 = 1; V2' > 0 on both systems",
+        {"counterexamples": cxs, "largest_eigenvalue_e0_1": float(lam[-1])},
+        watch=w,
+        key_numbers={
+            "a": a_out,
+            "Vdot_derived": cxs["derived"]["Vdot"],
+            "Vdot_printed": cxs["printed"]["Vdot"],
+        },
     )
-    det["v2_outside"] = {"counterexamples": cxs, "largest_eigenvalue_e0_1": float(lam[-1])}
 
     # --- no switching inside {V2 < kp - a^2/2} --------------------------------------------------------------
     w = Stopwatch()
@@ -353,27 +329,24 @@ def run(out_dir: Path) -> ProofResult:
         ok_region = set(rest.terms) <= {*sq, (0,) * 7} and all(rest.coefficient(m) == alpha for m in sq)
         rho_exact = alpha + beta
         rho = float(rho_exact)
-    obs.append(
-        Obligation.create(
-            "no_switching_region",
-            f"The sublevel set {{V2 < kp - a^2/2 = {rho:.6g}}} about the equilibrium lies in e0 > 0: "
-            "trajectories "
-            "starting there never reach the switching surface e0 = 0 and converge exponentially",
-            "proved" if ok_region else "refuted",
-            "exact identity on e0 = 0 of the unit sphere: V2 - (kp - a^2/2) = 1/2 |Omega + a e|^2 >= 0; with "
-            "V2' < 0 the set is positively invariant",
-            f"{CERT}#no_switching_region",
-            **w.times(),
-            key_numbers={"rho": rho},
-        )
+    proof.add(
+        "no_switching_region",
+        f"The sublevel set {{V2 < kp - a^2/2 = {rho:.6g}}} about the equilibrium lies in e0 > 0: "
+        "trajectories "
+        "starting there never reach the switching surface e0 = 0 and converge exponentially",
+        "proved" if ok_region else "refuted",
+        "exact identity on e0 = 0 of the unit sphere: V2 - (kp - a^2/2) = 1/2 |Omega + a e|^2 >= 0; with "
+        "V2' < 0 the set is positively invariant",
+        {
+            "rho": rho,
+            "rho_exact": fraction_text(rho_exact),
+            "kp_minus_a2_over_2": kp - a * a / 2,
+            "remainder": polynomial_to_json(rest, names),
+            "identity_holds": ok_region,
+        },
+        watch=w,
+        key_numbers={"rho": rho},
     )
-    det["no_switching_region"] = {
-        "rho": rho,
-        "rho_exact": fraction_text(rho_exact),
-        "kp_minus_a2_over_2": kp - a * a / 2,
-        "remainder": polynomial_to_json(rest, names),
-        "identity_holds": ok_region,
-    }
 
     # --- the lower hemisphere by symmetry ------------------------------------------------------------------
     w = Stopwatch()
@@ -400,21 +373,18 @@ def run(out_dir: Path) -> ProofResult:
                 dev = max(dev, float(np.max(np.abs(lhs - rhs)) / max(1.0, float(np.max(np.abs(lhs))))))
             worst[lab] = dev
     ok_mirror = all(v <= ERROR_SYSTEM_IDENTITY_REL for v in worst.values())
-    obs.append(
-        Obligation.create(
-            "v3_lower_hemisphere",
-            "V3 (4.66) = V2 mirrored (mu, e0, e) -> (mu, -e0, -e) proves the same on e0 < 0",
-            "numerical" if ok_mirror else "refuted",
-            f"the sgn(e0) = -1 branch equals the mirrored sgn = +1 system at {MIRROR_POINTS} random states "
-            f"(largest relative deviation {max(worst.values()):.2g}); then V3 inherits every V2 result. "
-            "Exact only "
-            "with a polynomial sgn = -1 variant of the error system, which workbench.estimation.error_systems does not "
-            "offer",
-            f"{CERT}#v3_lower_hemisphere",
-            **w.times(),
-        )
+    proof.add(
+        "v3_lower_hemisphere",
+        "V3 (4.66) = V2 mirrored (mu, e0, e) -> (mu, -e0, -e) proves the same on e0 < 0",
+        "numerical" if ok_mirror else "refuted",
+        f"the sgn(e0) = -1 branch equals the mirrored sgn = +1 system at {MIRROR_POINTS} random states "
+        f"(largest relative deviation {max(worst.values()):.2g}); then V3 inherits every V2 result. "
+        "Exact only "
+        "with a polynomial sgn = -1 variant of the error system, which "
+        "workbench.estimation.error_systems does not offer",
+        {"largest_relative_deviation": worst, "seed": MIRROR_SEED},
+        watch=w,
     )
-    det["v3_lower_hemisphere"] = {"largest_relative_deviation": worst, "seed": MIRROR_SEED}
 
     notes = (
         "With tau0 = 0, the cross-term proof (4.65)-(4.68) holds on BOTH the derived and the printed system: "
@@ -429,14 +399,10 @@ def run(out_dir: Path) -> ProofResult:
         "the engine "
         f"proves it on e0 >= {CAP_E0}, and an exact endpoint argument covers the closed hemisphere.",
     )
-    result = ProofResult.create(
-        NAME,
+    return proof.write(
+        out_dir,
         "Salcudean's observer, no environment torque (cross-term V2)",
         "Section 4.3.2, (4.63)-(4.68)",
-        obs,
+        {"J": "identity (unit sphere, (4.60))", "kp_N_m": kp, "kv_N_m_s": kv, "a": a},
         notes,
     )
-    write_result(
-        out_dir, result, det, {"J": "identity (unit sphere, (4.60))", "kp_N_m": kp, "kv_N_m_s": kv, "a": a}
-    )
-    return result

@@ -38,8 +38,8 @@ from workbench.estimation.error_systems import (
 )
 from workbench.lyapunov import Polynomial
 from workbench.model.quaternion import quat_multiply
-from workbench.verification.proof_runner import (
-    Obligation,
+from workbench.verification import (
+    ProofObligations,
     ProofResult,
     Stopwatch,
     counterexample_to_json,
@@ -47,11 +47,9 @@ from workbench.verification.proof_runner import (
     rational_unit_quaternion,
     state_polynomials,
     thesis_gains,
-    write_result,
 )
 
 NAME = "torque3d_candidates"
-CERT = f"{NAME}.json"
 #: Equilibrium error vector parts e_eq = (2/kp) tau0 checked (the second is 10 times smaller).
 E_EQ_LEVELS = {"": (0.3, 0.2, -0.1), "_small": (0.03, 0.02, -0.01)}
 #: Steps along the positive direction tried for an exact counterexample (units of the state).
@@ -116,8 +114,7 @@ def run(out_dir: Path) -> ProofResult:
     """Check V4, V5, V6 on both systems at two torque levels, and the tau0 = 0 reductions."""
     g = thesis_gains()
     kp, kv = g["kp_torque"], g["kv_torque"]
-    obs: list[Obligation] = []
-    det: dict[str, Any] = {}
+    proof = ProofObligations(NAME)
     summary: dict[str, dict[str, float]] = {}
 
     for suffix, e_eq in E_EQ_LEVELS.items():
@@ -138,41 +135,34 @@ def run(out_dir: Path) -> ProofResult:
                 tag = f"{cand.lower()}_{lab}{suffix}"
                 level = f"|e_eq| = {np.linalg.norm(e_eq):.4g} (|tau0| = {np.linalg.norm(tau0):.4g} N m)"
                 if cx is None:
-                    obs.append(
-                        Obligation.create(
-                            tag,
-                            f"{cand} is a Lyapunov function of the {lab} system near the equilibrium, "
-                            f"{level}",
-                            "open",
-                            f"no positive direction of V' found (largest tangent eigenvalue {lam:.3g})",
-                            f"{CERT}#{tag}",
-                            **w.times(),
-                            key_numbers={"largest_tangent_eigenvalue": lam},
-                        )
+                    proof.add(
+                        tag,
+                        f"{cand} is a Lyapunov function of the {lab} system near the equilibrium, {level}",
+                        "open",
+                        f"no positive direction of V' found (largest tangent eigenvalue {lam:.3g})",
+                        {"largest_tangent_eigenvalue": lam},
+                        watch=w,
+                        key_numbers={"largest_tangent_eigenvalue": lam},
                     )
-                    det[tag] = {"largest_tangent_eigenvalue": lam}
                     continue
                 found[(cand, lab)] = cx
-                obs.append(
-                    Obligation.create(
-                        tag,
-                        f"{cand} ({ {'V4': '4.69', 'V5': '4.73', 'V6': '4.75'}[cand] }) has V' <= 0 near the "
-                        f"equilibrium of the {lab} system, {level}",
-                        "refuted",
-                        "exact rational state on the unit sphere, e0 > 0, close to the equilibrium, "
-                        "with V' > 0 "
-                        f"(tangent quadratic form of V' has eigenvalue {lam:.3g} > 0)",
-                        f"{CERT}#{tag}",
-                        **w.times(),
-                        key_numbers={
-                            "Vdot": cx["Vdot"],
-                            "distance_to_equilibrium": float(np.linalg.norm(np.asarray(cx["state"]) - eq)),
-                            "largest_tangent_eigenvalue": lam,
-                            "state": ", ".join(f"{v:.6g}" for v in cx["state"]),
-                        },
-                    )
+                proof.add(
+                    tag,
+                    f"{cand} ({ {'V4': '4.69', 'V5': '4.73', 'V6': '4.75'}[cand] }) has V' <= 0 near the "
+                    f"equilibrium of the {lab} system, {level}",
+                    "refuted",
+                    "exact rational state on the unit sphere, e0 > 0, close to the equilibrium, "
+                    "with V' > 0 "
+                    f"(tangent quadratic form of V' has eigenvalue {lam:.3g} > 0)",
+                    {"counterexample": cx, "largest_tangent_eigenvalue": lam, "tau0_N_m": tau0},
+                    watch=w,
+                    key_numbers={
+                        "Vdot": cx["Vdot"],
+                        "distance_to_equilibrium": float(np.linalg.norm(np.asarray(cx["state"]) - eq)),
+                        "largest_tangent_eigenvalue": lam,
+                        "state": ", ".join(f"{v:.6g}" for v in cx["state"]),
+                    },
                 )
-                det[tag] = {"counterexample": cx, "largest_tangent_eigenvalue": lam, "tau0_N_m": tau0}
         # Does a counterexample on one system also break the candidate on the other?
         for (cand, lab), cx in found.items():
             other = "printed" if lab == "derived" else "derived"
@@ -181,7 +171,7 @@ def run(out_dir: Path) -> ProofResult:
             fp_o = state_polynomials(sys_o.f, sys_o.states)
             pt = [Fraction(s) for s in cx["state_exact"]]
             v_o = float(vp_o.lie_derivative(fp_o).evaluate_exact(pt))
-            det[f"{cand.lower()}_{lab}{suffix}"]["Vdot_on_" + other] = v_o
+            proof.details[f"{cand.lower()}_{lab}{suffix}"]["Vdot_on_" + other] = v_o
             summary[f"{cand}_{lab}{suffix}"] = {"Vdot": cx["Vdot"], f"Vdot_on_{other}": v_o}
 
     # --- tau0 = 0: the candidates reduce to semidefinite ones -----------------------------------------------
@@ -208,27 +198,24 @@ def run(out_dir: Path) -> ProofResult:
                     - state_polynomials([want[cand]], x)[0] * scale[cand]
                 )
                 ok0[f"{cand}_{lab}"] = diff.is_zero()
-    obs.append(
-        Obligation.create(
-            "tau0_zero_semidefinite",
-            "With tau0 = 0: V4' = V5' = -(kv/2) e0 |Omega|^2 and V6' = -(kp kv/2) |e|^2 (<= 0 on e0 >= "
-            "0), on both "
-            "systems",
-            "proved" if all(ok0.values()) else "refuted",
-            "exact polynomial identities (so the failures above are caused by the environment torque)",
-            f"{CERT}#tau0_zero_semidefinite",
-            **w.times(),
-        )
+    proof.add(
+        "tau0_zero_semidefinite",
+        "With tau0 = 0: V4' = V5' = -(kv/2) e0 |Omega|^2 and V6' = -(kp kv/2) |e|^2 (<= 0 on e0 >= "
+        "0), on both "
+        "systems",
+        "proved" if all(ok0.values()) else "refuted",
+        "exact polynomial identities (so the failures above are caused by the environment torque)",
+        {"identities": ok0},
+        watch=w,
     )
-    det["tau0_zero_semidefinite"] = {"identities": ok0}
 
     # V4 = V5 on the sphere: report the largest difference at the counterexamples.
     v45 = []
     for suffix, e_eq in E_EQ_LEVELS.items():
         for lab in ("derived", "printed"):
             tag = f"v4_{lab}{suffix}"
-            if "counterexample" in det.get(tag, {}):
-                cx = det[tag]["counterexample"]
+            if "counterexample" in proof.details.get(tag, {}):
+                cx = proof.details[tag]["counterexample"]
                 sysx = _systems(kp, kv, [kp / 2 * v for v in e_eq])[lab]
                 eqx = equilibrium_list(sysx)
                 cs = candidates(sysx, kp, kv, eqx)
@@ -246,17 +233,10 @@ def run(out_dir: Path) -> ProofResult:
         "the details list V' of each counterexample on the other system.",
         "sgn(e0) = +1 (hemisphere, polynomial); all counterexamples have e0 > 0, where no switching occurs.",
     )
-    result = ProofResult.create(
-        NAME,
+    return proof.write(
+        out_dir,
         "Torque estimator, constant torque: candidates V4, V5, V6",
         "Section 4.3.2, (4.69)-(4.77)",
-        obs,
-        notes,
-    )
-    write_result(
-        out_dir,
-        result,
-        det,
         {
             "J": "identity (unit sphere, (4.60))",
             "kp_N_m": kp,
@@ -264,5 +244,5 @@ def run(out_dir: Path) -> ProofResult:
             "e_eq_levels": {k or "main": v for k, v in E_EQ_LEVELS.items()},
             "cross_evaluation": summary,
         },
+        notes,
     )
-    return result

@@ -1,9 +1,10 @@
 """One-degree-of-freedom torque estimator, Theorem 2: thesis Section 4.3.1, (4.42)-(4.52).
 
-Error system: the DERIVED :func:`workbench.estimation.error_systems.torque_error_system_1d` (``s = 1`` as printed in
-(4.42)): ``phi' = w - kv J^-1 sin(phi/2)``, ``J w' = tau0 - (kp/2) J^-1 sin(phi/2)``. With ``u = phi'``
-this is ``J u' = tau0 - (kp/2) J^-1 sin(phi/2) - (kv/2) cos(phi/2) u``, a damped pendulum-like system, and
-(4.45) is its energy ``V = J/2 u^2 + p(phi) - p(phi_eq)``, ``p(phi) = -kp J^-1 cos(phi/2) - tau0 phi``.
+Error system: the DERIVED :func:`workbench.estimation.error_systems.torque_error_system_1d` (``s = 1`` as
+printed in (4.42)): ``phi' = w - kv J^-1 sin(phi/2)``, ``J w' = tau0 - (kp/2) J^-1 sin(phi/2)``. With
+``u = phi'`` this is ``J u' = tau0 - (kp/2) J^-1 sin(phi/2) - (kv/2) cos(phi/2) u``, a damped
+pendulum-like system, and (4.45) is its energy ``V = J/2 u^2 + p(phi) - p(phi_eq)``,
+``p(phi) = -kp J^-1 cos(phi/2) - tau0 phi``.
 
 Trigonometric terms are recast with ``s = sin(phi/2)``, ``c = cos(phi/2)`` on ``s^2 + c^2 = 1``
 (:func:`workbench.lyapunov.half_angle_substitution`); the strip ``-pi < phi < pi`` is ``c > 0``. The field
@@ -29,21 +30,19 @@ import numpy as np
 
 from workbench.estimation.error_systems import torque_error_system_1d
 from workbench.lyapunov import Domain, check_candidate, half_angle_substitution
-from workbench.verification.proof_runner import (
-    Obligation,
+from workbench.verification import (
+    ProofObligations,
     ProofResult,
     Stopwatch,
-    certificate_to_json,
     counterexample_to_json,
     fraction_text,
     polynomial_to_json,
     state_polynomials,
     thesis_gains,
-    write_result,
+    verdict_certificate_to_json,
 )
 
 NAME = "torque_1dof"
-CERT = f"{NAME}.json"
 #: Moment of inertia of the one-axis model, kg m^2 (unit, as in the equation key's (4.44)).
 J_KG_M2 = 1.0
 #: Environment torque as a fraction of the largest one with an equilibrium, kp/(2J) (3.31).
@@ -150,8 +149,7 @@ def run(out_dir: Path) -> ProofResult:
     s, c = ca.SX.sym("s"), ca.SX.sym("c")
     lifted = ca.vertcat(phi, s, c, w)
     names = ["phi", "s", "c", "w"]
-    obs: list[Obligation] = []
-    det: dict[str, Any] = {}
+    proof = ProofObligations(NAME)
 
     # --- recast -----------------------------------------------------------------------------------------
     watch = Stopwatch()
@@ -176,28 +174,23 @@ def run(out_dir: Path) -> ProofResult:
     phi_eq = 2 * math.asin(float(lam))
     eq_thesis = 2 * math.asin(2 * tau0 / kp)
     ok_eq = all(v == 0 for v in f_at_eq)
-    obs.append(
-        Obligation.create(
-            "equilibrium",
-            "Equilibrium (4.44): sin(phi/2) = 2 J tau0/kp, w = kv J^-1 sin(phi/2) (exists for |J tau0| "
-            "< kp/2)",
-            "proved" if ok_eq else "refuted",
-            "exact: phi' and w' vanish at s = 2 J tau0/kp, w = kv s/J (rational arithmetic on the float "
-            "data)",
-            f"{CERT}#equilibrium",
-            **watch.times(),
-            key_numbers={
-                "phi_eq_rad": phi_eq,
-                "phi_eq_thesis_4_44_rad": eq_thesis,
-                "w_eq_rad_s": float(w_eq),
-            },
-        )
+    proof.add(
+        "equilibrium",
+        "Equilibrium (4.44): sin(phi/2) = 2 J tau0/kp, w = kv J^-1 sin(phi/2) (exists for |J tau0| < kp/2)",
+        "proved" if ok_eq else "refuted",
+        "exact: phi' and w' vanish at s = 2 J tau0/kp, w = kv s/J (rational arithmetic on the float data)",
+        {
+            "s_eq": fraction_text(lam),
+            "w_eq": fraction_text(w_eq),
+            "residuals": [fraction_text(v) for v in f_at_eq],
+        },
+        watch=watch,
+        key_numbers={
+            "phi_eq_rad": phi_eq,
+            "phi_eq_thesis_4_44_rad": eq_thesis,
+            "w_eq_rad_s": float(w_eq),
+        },
     )
-    det["equilibrium"] = {
-        "s_eq": fraction_text(lam),
-        "w_eq": fraction_text(w_eq),
-        "residuals": [fraction_text(v) for v in f_at_eq],
-    }
 
     # --- convexity (4.50) and positivity (4.46)-(4.49) ------------------------------------------------------
     watch = Stopwatch()
@@ -212,38 +205,32 @@ def run(out_dir: Path) -> ProofResult:
         # p' = (kp/2J)(s - lambda) and p'' = (kp/4J) c, exactly.
         dp_ok = (dp_poly - (s_poly - lam) * (Fraction(kp) / (2 * Fraction(J)))).is_zero()
         ddp_ok = (ddp_poly - c_poly * (Fraction(kp) / (4 * Fraction(J)))).is_zero()
-    obs.append(
-        Obligation.create(
-            "convex_on_strip",
-            "V (4.45) is convex on the strip -pi < phi < pi: in (phi, phi') its Hessian is "
-            "diag(kp/(4J) cos(phi/2), J) (4.50)",
-            "proved" if ddp_ok else "refuted",
-            "exact identity p''(phi) = kp/(4J) c after the half-angle recast, and c = cos(phi/2) > 0 on "
-            "the open "
-            "strip; the kinetic term J/2 phi'^2 is convex and uncoupled",
-            f"{CERT}#convex_on_strip",
-            **watch.times(),
-        )
+    proof.add(
+        "convex_on_strip",
+        "V (4.45) is convex on the strip -pi < phi < pi: in (phi, phi') its Hessian is "
+        "diag(kp/(4J) cos(phi/2), J) (4.50)",
+        "proved" if ddp_ok else "refuted",
+        "exact identity p''(phi) = kp/(4J) c after the half-angle recast, and c = cos(phi/2) > 0 on "
+        "the open "
+        "strip; the kinetic term J/2 phi'^2 is convex and uncoupled",
+        {"p_second_derivative": polynomial_to_json(ddp_poly, names), "identity": ddp_ok},
+        watch=watch,
     )
-    det["convex_on_strip"] = {"p_second_derivative": polynomial_to_json(ddp_poly, names), "identity": ddp_ok}
-    obs.append(
-        Obligation.create(
-            "positive_definite_on_strip",
-            "V (4.45) is positive definite on the strip: V >= 0 with equality only at the equilibrium",
-            "proved" if (dp_ok and ddp_ok) else "refuted",
-            "exact identity p'(phi) = kp/(2J) (sin(phi/2) - sin(phi_eq/2)): on the strip sin(phi/2) is "
-            "injective, so phi_eq is the only critical point of the strictly convex p, hence its strict "
-            "minimum ((4.47)-(4.49)); V(phi_eq, 0) = 0 by construction. tau0 phi is not polynomial in "
-            "(s, c), "
-            "so no SOS certificate on the circle alone can express this V",
-            f"{CERT}#positive_definite_on_strip",
-            **watch.times(),
-        )
+    proof.add(
+        "positive_definite_on_strip",
+        "V (4.45) is positive definite on the strip: V >= 0 with equality only at the equilibrium",
+        "proved" if (dp_ok and ddp_ok) else "refuted",
+        "exact identity p'(phi) = kp/(2J) (sin(phi/2) - sin(phi_eq/2)): on the strip sin(phi/2) is "
+        "injective, so phi_eq is the only critical point of the strictly convex p, hence its strict "
+        "minimum ((4.47)-(4.49)); V(phi_eq, 0) = 0 by construction. tau0 phi is not polynomial in "
+        "(s, c), "
+        "so no SOS certificate on the circle alone can express this V",
+        {
+            "p_first_derivative": polynomial_to_json(dp_poly, names),
+            "identity": dp_ok,
+        },
+        watch=watch,
     )
-    det["positive_definite_on_strip"] = {
-        "p_first_derivative": polynomial_to_json(dp_poly, names),
-        "identity": dp_ok,
-    }
 
     # The tau0 = 0 case is polynomial in (s, c, w): the engine proves positivity on the half circle.
     watch = Stopwatch()
@@ -255,20 +242,15 @@ def run(out_dir: Path) -> ProofResult:
         v0_sc, field0, x3, Domain(inequalities=(c,), equalities=(circle,)), equilibrium=[0.0, 1.0, 0.0]
     )
     watch.add(chk.build_time_s, chk.solve_time_s)
-    obs.append(
-        Obligation.create(
-            "positive_definite_tau0_zero_sos",
-            "With tau0 = 0, V = J/2 phi'^2 + kp J^-1 (1 - cos(phi/2)) is positive definite on the half "
-            "circle "
-            "c >= 0 of (s, c) (engine SOS certificate on the variety s^2 + c^2 = 1)",
-            chk.positive_definite.status,
-            chk.positive_definite.reason or "engine SOS certificate validated exactly",
-            f"{CERT}#positive_definite_tau0_zero_sos",
-            **watch.times(),
-        )
-    )
-    det["positive_definite_tau0_zero_sos"] = (
-        certificate_to_json(chk.positive_definite.certificate) if chk.positive_definite.certificate else {}
+    proof.add(
+        "positive_definite_tau0_zero_sos",
+        "With tau0 = 0, V = J/2 phi'^2 + kp J^-1 (1 - cos(phi/2)) is positive definite on the half "
+        "circle "
+        "c >= 0 of (s, c) (engine SOS certificate on the variety s^2 + c^2 = 1)",
+        chk.positive_definite.status,
+        chk.positive_definite.reason or "engine SOS certificate validated exactly",
+        verdict_certificate_to_json(chk.positive_definite),
+        watch=watch,
     )
 
     # --- V' (4.51) ------------------------------------------------------------------------------------------
@@ -278,36 +260,30 @@ def run(out_dir: Path) -> ProofResult:
         u_poly = state_polynomials([u_sc], lifted)[0]
         target = c_poly * u_poly * u_poly * (-Fraction(kv) / 2)
         vdot_ok = (vdot - target).is_zero()
-    obs.append(
-        Obligation.create(
-            "derivative_semidefinite_on_strip",
-            "V' = -(kv/2) cos(phi/2) phi'^2 (4.51), hence V' <= 0 on the strip",
-            "proved" if vdot_ok else "refuted",
-            "exact polynomial identity in the lifted variables (phi, s, c, w) (no use of s^2 + c^2 = 1 "
-            "needed), "
-            "and c >= 0 on the strip. (The engine's SOS route needs the rank-one Gram (kv/2) c u^2, "
-            "which its "
-            "validator cannot accept; the identity is the certificate.)",
-            f"{CERT}#derivative_semidefinite_on_strip",
-            **watch.times(),
-        )
+    proof.add(
+        "derivative_semidefinite_on_strip",
+        "V' = -(kv/2) cos(phi/2) phi'^2 (4.51), hence V' <= 0 on the strip",
+        "proved" if vdot_ok else "refuted",
+        "exact polynomial identity in the lifted variables (phi, s, c, w) (no use of s^2 + c^2 = 1 "
+        "needed), "
+        "and c >= 0 on the strip. (The engine's SOS route needs the rank-one Gram (kv/2) c u^2, "
+        "which its "
+        "validator cannot accept; the identity is the certificate.)",
+        {"Vdot": polynomial_to_json(vdot, names), "identity": vdot_ok},
+        watch=watch,
     )
-    det["derivative_semidefinite_on_strip"] = {"Vdot": polynomial_to_json(vdot, names), "identity": vdot_ok}
 
     pt0 = [Fraction(0), Fraction(0), Fraction(1), Fraction(0)]
     cx = counterexample_to_json(v_poly, f_polys, names, pt0, [c_poly], [h_poly], kind="Vdot_zero")
-    obs.append(
-        Obligation.create(
-            "derivative_not_strict",
-            "V' is negative definite on the strip",
-            "refuted",
-            "exact counterexample: at phi = 0, w = 0 (not the equilibrium, phi_eq != 0) phi' = 0 so V' = 0; "
-            "convergence needs LaSalle's invariance principle, as the thesis says (negative semidefinite)",
-            f"{CERT}#derivative_not_strict",
-            key_numbers={"phi_rad": 0.0, "w_rad_s": 0.0, "Vdot": cx["Vdot"]},
-        )
+    proof.add(
+        "derivative_not_strict",
+        "V' is negative definite on the strip",
+        "refuted",
+        "exact counterexample: at phi = 0, w = 0 (not the equilibrium, phi_eq != 0) phi' = 0 so V' = 0; "
+        "convergence needs LaSalle's invariance principle, as the thesis says (negative semidefinite)",
+        {"counterexample": cx},
+        key_numbers={"phi_rad": 0.0, "w_rad_s": 0.0, "Vdot": cx["Vdot"]},
     )
-    det["derivative_not_strict"] = {"counterexample": cx}
 
     # --- the region (4.52) ----------------------------------------------------------------------------------
     watch = Stopwatch()
@@ -334,39 +310,36 @@ def run(out_dir: Path) -> ProofResult:
     # Thesis (4.52): boundary J/2 phi'^2 - kp cos(phi/2) - tau0 phi = -tau0 pi (J = 1), i.e. the value of
     # J/2 u^2 + p at (pi, 0); in V (shifted by p(phi_eq)) that is p(pi) - p_eq.
     thesis_level = -tau0 * math.pi - p_eq
-    obs.append(
-        Obligation.create(
-            "region_4_52",
-            "The largest level set of V inside the strip, Omega = {V < rho} with rho = min over phi = "
-            "+-pi of V, "
-            "is a region of attraction of the equilibrium (4.52)",
-            "proved" if ok_region else "numerical",
-            f"V >= p(+-pi) - p(phi_eq) on the lines phi = +-pi (the kinetic term is >= 0), so the connected "
-            f"component of {{V < rho}} about the equilibrium stays in the open strip, where V' <= 0; on "
-            "V' = 0 "
-            f"(phi' = 0) the exact identity phi'' = (kp/(2J^2)) (sin(phi_eq/2) - sin(phi/2)) leaves only the "
-            f"equilibrium (LaSalle). Binding line: phi = {binding} (the thesis text says -pi; with tau0 "
-            "> 0 the "
-            f"equilibrium phi_eq > 0 lies nearer +pi and -tau0 phi is lower there)",
-            f"{CERT}#region_4_52",
-            **watch.times(),
-            key_numbers={
-                "rho": rho,
-                "level_at_plus_pi": level_plus,
-                "level_at_minus_pi": level_minus,
-                "thesis_4_52_level": thesis_level,
-                "binding_line": binding,
-            },
-        )
+    proof.add(
+        "region_4_52",
+        "The largest level set of V inside the strip, Omega = {V < rho} with rho = min over phi = "
+        "+-pi of V, "
+        "is a region of attraction of the equilibrium (4.52)",
+        "proved" if ok_region else "numerical",
+        f"V >= p(+-pi) - p(phi_eq) on the lines phi = +-pi (the kinetic term is >= 0), so the connected "
+        f"component of {{V < rho}} about the equilibrium stays in the open strip, where V' <= 0; on "
+        "V' = 0 "
+        f"(phi' = 0) the exact identity phi'' = (kp/(2J^2)) (sin(phi_eq/2) - sin(phi/2)) leaves only the "
+        f"equilibrium (LaSalle). Binding line: phi = {binding} (the thesis text says -pi; with tau0 "
+        "> 0 the "
+        f"equilibrium phi_eq > 0 lies nearer +pi and -tau0 phi is lower there)",
+        {
+            "rho": rho,
+            "V_minus_rho_on_boundary": "J/2 u^2 + (p(+-pi) - p(phi_eq) - rho) >= 0",
+            "phi_double_dot": polynomial_to_json(uprime, names),
+            "phi_double_dot_identity": ok_lasalle,
+            "phi_double_dot_at_equilibrium": fraction_text(at_u0),
+            "p_eq": p_eq,
+        },
+        watch=watch,
+        key_numbers={
+            "rho": rho,
+            "level_at_plus_pi": level_plus,
+            "level_at_minus_pi": level_minus,
+            "thesis_4_52_level": thesis_level,
+            "binding_line": binding,
+        },
     )
-    det["region_4_52"] = {
-        "rho": rho,
-        "V_minus_rho_on_boundary": "J/2 u^2 + (p(+-pi) - p(phi_eq) - rho) >= 0",
-        "phi_double_dot": polynomial_to_json(uprime, names),
-        "phi_double_dot_identity": ok_lasalle,
-        "phi_double_dot_at_equilibrium": fraction_text(at_u0),
-        "p_eq": p_eq,
-    }
 
     # --- Theorem 2's global statement -------------------------------------------------------------------
     watch = Stopwatch()
@@ -379,38 +352,35 @@ def run(out_dir: Path) -> ProofResult:
             )
             for label, q in (("printed_s_1", False), ("quaternion_sign", True))
         }
-    obs.append(
-        Obligation.create(
-            "global_convergence",
-            "Theorem 2: from any initial condition the error converges to an equilibrium (4.42)-(4.56)",
-            "refuted" if esc["valid"] else "numerical",
-            (
-                f"exact escape certificate: from (phi, w) = (0, {esc['w0']:g} rad/s) the function "
-                "G = w - (kp/J^2) cos(phi/2)/phi' grows at least at the rate "
-                f"{esc['delta']:.4g} 1/s^2 while phi' >= {esc['U']:g} rad/s, and phi' stays >= that "
-                "bound, so "
-                "w -> infinity (a running solution: the estimator loses lock). "
-                if esc["valid"]
-                else "escape certificate not valid for these numbers; "
-            )
-            + f"Simulation: {sims['printed_s_1']['converged']}/{N_SIMULATIONS} (s = 1, as (4.42)) and "
-            f"{sims['quaternion_sign']['converged']}/{N_SIMULATIONS} (s = sgn cos(phi/2)) seeded states with "
-            "|phi| <= 3 pi, |w| <= 1 rad/s converge in 300 s; the others run away. The gap in "
-            "(4.53)-(4.56): V "
-            "restarted on the next strip jumps up by 2 pi tau0 at each crossing",
-            f"{CERT}#global_convergence",
-            **watch.times(),
-            key_numbers={
-                "escape_w0_rad_s": esc["w0"],
-                "escape_U_rad_s": esc["U"],
-                "escape_rate_1_s2": esc["delta"],
-                "converged_printed": float(sims["printed_s_1"]["converged"]),
-                "converged_quaternion_sign": float(sims["quaternion_sign"]["converged"]),
-                "simulated": float(N_SIMULATIONS),
-            },
+    proof.add(
+        "global_convergence",
+        "Theorem 2: from any initial condition the error converges to an equilibrium (4.42)-(4.56)",
+        "refuted" if esc["valid"] else "numerical",
+        (
+            f"exact escape certificate: from (phi, w) = (0, {esc['w0']:g} rad/s) the function "
+            "G = w - (kp/J^2) cos(phi/2)/phi' grows at least at the rate "
+            f"{esc['delta']:.4g} 1/s^2 while phi' >= {esc['U']:g} rad/s, and phi' stays >= that "
+            "bound, so "
+            "w -> infinity (a running solution: the estimator loses lock). "
+            if esc["valid"]
+            else "escape certificate not valid for these numbers; "
         )
+        + f"Simulation: {sims['printed_s_1']['converged']}/{N_SIMULATIONS} (s = 1, as (4.42)) and "
+        f"{sims['quaternion_sign']['converged']}/{N_SIMULATIONS} (s = sgn cos(phi/2)) seeded states with "
+        "|phi| <= 3 pi, |w| <= 1 rad/s converge in 300 s; the others run away. The gap in "
+        "(4.53)-(4.56): V "
+        "restarted on the next strip jumps up by 2 pi tau0 at each crossing",
+        {"escape_certificate": esc, "simulations": sims},
+        watch=watch,
+        key_numbers={
+            "escape_w0_rad_s": esc["w0"],
+            "escape_U_rad_s": esc["U"],
+            "escape_rate_1_s2": esc["delta"],
+            "converged_printed": float(sims["printed_s_1"]["converged"]),
+            "converged_quaternion_sign": float(sims["quaternion_sign"]["converged"]),
+            "simulated": float(N_SIMULATIONS),
+        },
     )
-    det["global_convergence"] = {"escape_certificate": esc, "simulations": sims}
 
     notes = (
         "Trigonometric terms recast with s = sin(phi/2), c = cos(phi/2), s^2 + c^2 = 1; the strip -pi < "
@@ -430,8 +400,10 @@ def run(out_dir: Path) -> ProofResult:
         "Derived error system (4.43) matches the page with s = 1; the 3-D observer's sgn(e0) corresponds to "
         "sgn(cos(phi/2)) (quaternion_sign=True), which agrees with s = 1 on the strip.",
     )
-    result = ProofResult.create(
-        NAME, "One-degree-of-freedom torque estimator (Theorem 2)", "Section 4.3.1, (4.42)-(4.52)", obs, notes
+    return proof.write(
+        out_dir,
+        "One-degree-of-freedom torque estimator (Theorem 2)",
+        "Section 4.3.1, (4.42)-(4.52)",
+        {"J_kg_m2": J, "kp_N_m": kp, "kv_N_m_s": kv, "tau0_N_m": tau0},
+        notes,
     )
-    write_result(out_dir, result, det, {"J_kg_m2": J, "kp_N_m": kp, "kv_N_m_s": kv, "tau0_N_m": tau0})
-    return result

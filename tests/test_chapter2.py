@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from workbench.core.model_files import ModelFileError
+from workbench.model.quaternion import batch_log
 from workbench.studies import identification as c2
 
 CLAIMS = (
@@ -63,7 +64,7 @@ def test_table_2_8_file_errors_name_the_field(tmp_path):
 
 def test_thesis_like_design_respects_the_motion_limits(scenario):
     scn = c2.design_thesis_excitation(c2.with_plant(scenario, scenario.flotor, "flotor_alone"))
-    pos, ang = c2.peak_motion(c2._simulate(scn).signals)
+    pos, ang = c2.peak_motion(c2.simulate_reusing_loop(scn).signals)
     assert pos <= c2.MOTION_LIMITS[0] * 1.05
     assert ang <= c2.MOTION_LIMITS[1] * 1.05
     assert max(pos / c2.MOTION_LIMITS[0], ang / c2.MOTION_LIMITS[1]) > 0.9
@@ -84,18 +85,18 @@ def test_design_predicts_the_motion_and_keeps_it_within_the_limits(scenario, act
         excitation=exc,
         sensor=dataclasses.replace(scn.sensor, position_noise_m=0.0, attitude_noise_rad=0.0),
     )
-    sg = c2._simulate(quiet).signals
+    sg = c2.simulate_reusing_loop(quiet).signals
     ch = prbs_channels(np.random.default_rng(exc.seed), scn.n_steps, scn.rate_hz, exc.cutoff_hz, exc.low_hz)
     pred = np.einsum("tji,j->ti", c2.channel_responses(resp, ch, truth.com, actuation), exc.axis_amplitudes)
     k0 = int(c2.PEAK_SKIP_S * scn.rate_hz)
-    actual = np.hstack([sg["position"], c2._qlog(sg["attitude"])])[k0:]
+    actual = np.hstack([sg["position"], batch_log(sg["attitude"])])[k0:]
     scale = np.abs(actual).max(axis=0)
     assert np.all(np.abs(actual - pred[k0:, :6]).max(axis=0) < 0.01 * scale)
 
     # With the sensor noise: within 1 mm, 1 mrad and the coils' 3 A; some limit is reached.
-    res = c2._simulate(dataclasses.replace(scn, excitation=exc)).signals
+    res = c2.simulate_reusing_loop(dataclasses.replace(scn, excitation=exc)).signals
     pos, ang = c2.peak_motion(res)
-    current = c2._peak_currents(res, actuation).max()
+    current = c2.peak_currents(res, actuation).max()
     assert pos <= c2.MOTION_LIMITS[0] and ang <= c2.MOTION_LIMITS[1]
     assert current <= actuation.current_limits.max()
     assert max(pos / c2.MOTION_LIMITS[0], ang / c2.MOTION_LIMITS[1], current / 3.0) > 0.95
@@ -133,7 +134,7 @@ def test_calibrated_noise_reproduces_table_2_8_and_2_21(scenario):
     mass_ratio, trace_ratio = c2.shrinkage(b.unfiltered, b.truth)
     assert mass_ratio == pytest.approx(target[0], abs=0.02)
     assert trace_ratio == pytest.approx(target[1], abs=0.03)
-    pred = c2._ratios(b.predicted_model, b.truth)
+    pred = c2.theta_shrinkage(b.predicted_model, b.truth)
     assert pred[0] == pytest.approx(mass_ratio, abs=0.03)
     assert pred[1] == pytest.approx(trace_ratio, abs=0.05)
 

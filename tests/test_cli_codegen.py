@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from workbench.cli.codegen import CLAIM, CLAIM_THESIS
 from workbench.cli.main import main
 from workbench.report.section import read_section
+from workbench.studies.codegen import CLAIM, CLAIM_THESIS
 
 CONFIG = Path(__file__).resolve().parents[1] / "models" / "codegen.toml"
 needs_cc = pytest.mark.skipif(
@@ -39,6 +39,24 @@ def test_codegen_writes_sources_and_skips_an_unchanged_model(
         assert (out / name).is_file(), name
     assert main(["codegen", str(CONFIG), "--precision", "single", "--out", str(out), "--no-build"]) == 0
     assert "up to date" in capsys.readouterr().out
+
+
+def test_codegen_accepts_a_built_in_name(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``workbench codegen codegen`` is ``models/codegen.toml``: the same model, so the same hash."""
+    by_path, by_name = tmp_path / "path", tmp_path / "name"
+    assert main(["codegen", str(CONFIG), "--out", str(by_path), "--no-build"]) == 0
+    assert main(["codegen", "codegen", "--out", str(by_name), "--no-build"]) == 0
+    capsys.readouterr()
+    hashes = [json.loads((d / "manifest.json").read_text())["model_hash"] for d in (by_path, by_name)]
+    assert hashes[0] == hashes[1]
+    assert main(["codegen", "codegen_pid", "--out", str(tmp_path / "pid"), "--no-build"]) == 0
+    assert "controller pid" in capsys.readouterr().out
+
+
+def test_codegen_unknown_name_lists_the_built_ins(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["codegen", "no_such_config", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "'no_such_config'" in err and "codegen_pid" in err
 
 
 @needs_cc

@@ -36,3 +36,15 @@ def test_check_bad_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     p.write_text("[controller]\nname = 'x'\n")
     assert main(["control", "check", str(p)]) == 2
     assert "gains" in capsys.readouterr().err
+
+
+def test_check_accepts_a_builtin_name(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["control", "check", "fig6_26"]) == 0
+    out = capsys.readouterr().out
+    assert "configuration   fig6_26" in out and "OK" in out
+
+
+def test_check_unknown_name_lists_the_builtins(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["control", "check", "no_such_controller"]) == 2
+    err = capsys.readouterr().err
+    assert "no_such_controller" in err and "fig6_26" in err and "unstable_stiffness" in err

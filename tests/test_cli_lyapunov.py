@@ -1,4 +1,5 @@
-"""Tests for workbench.cli.lyapunov: typed candidates, bad input, and ``workbench verify``."""
+"""Tests for ``workbench lyapunov check`` and ``workbench verify`` (workbench.cli.lyapunov), and the typed
+candidates and built-in systems behind them (workbench.verification)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from workbench.cli.lyapunov import build_system, check_typed_candidate, parse_params
+from workbench.cli.lyapunov import parse_params
 from workbench.cli.main import main
 from workbench.report.section import read_section
+from workbench.verification import build_system, check_typed_candidate
 
 V2_TEXT = "0.5*(m*xdot_x^2 + 2*a*m*xdot_x*y_x + kp*y_x^2)"
 

@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from workbench.codegen.codegen import (
+from workbench.codegen import (
     FAULT_BITS,
     RLS_SINGLE_PRIOR,
     STEP_OUTPUTS,
@@ -56,7 +56,7 @@ from workbench.core.tolerances import (
     EXACT_REL,
     IDENTIFICATION_EXACT_REL,
 )
-from workbench.identification.identification import RecursiveLeastSquares
+from workbench.identification import PARAM_SCALE, RecursiveLeastSquares
 from workbench.model.rigid_body import load_flotor
 from workbench.simulation.scenario import load_scenario
 
@@ -249,9 +249,10 @@ def test_square_root_rls_is_the_identification_update(theta: np.ndarray) -> None
         np.testing.assert_allclose(
             th, ref, rtol=IDENTIFICATION_EXACT_REL, atol=IDENTIFICATION_EXACT_REL * np.abs(ref).max()
         )
-    P = F @ F.T
+    # Both in the scaled parameters (kg, kg L, kg L^2) that the square root carries.
+    P, P_ref = F @ F.T, rls.covariance / np.outer(PARAM_SCALE, PARAM_SCALE)
     np.testing.assert_allclose(
-        P, rls._P, rtol=IDENTIFICATION_EXACT_REL, atol=IDENTIFICATION_EXACT_REL * np.abs(rls._P).max()
+        P, P_ref, rtol=IDENTIFICATION_EXACT_REL, atol=IDENTIFICATION_EXACT_REL * np.abs(P_ref).max()
     )
     np.testing.assert_allclose(th, theta, rtol=0.05, atol=1e-4)
     with pytest.raises(ValueError, match="forgetting"):

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from workbench.control.rcc import (
+from workbench.control import (
+    LoopBuilder,
     RCCConfig,
     RCCGains,
     WrenchLimits,
-    _LoopBuilder,
     analyse_closed_loop,
     build_rcc_step,
     check_config,
@@ -179,7 +179,7 @@ def test_model_error_equilibrium_for_every_source() -> None:
     offsets = {}
     for source in ("true", "observer", "output_corrected", "input_corrected"):
         cfg = RCCConfig("t", wrong, np.zeros(3), g, velocity_source=source, observer=OBS, plant=FLOTOR)
-        lb = _LoopBuilder(cfg)
+        lb = LoopBuilder(cfg)
         lin = lb.linearise(cfg.params)
         zn, y = (np.array(v).ravel() for v in lb.map(lin.z_eq, lin.u_eq, np.zeros(6), cfg.params))
         np.testing.assert_allclose(zn, lin.z_eq, rtol=0, atol=1e-9)

@@ -10,14 +10,23 @@ import numpy as np
 import pytest
 
 from workbench.core.model_files import ModelFileError
+from workbench.estimation.contact_band_observer import design_contact_band
+from workbench.model.sensor import load_sensor_file
 from workbench.report.section import read_section
 from workbench.simulation.scenario import load_scenario
 from workbench.studies.estimators import (
+    CB,
     SENSOR_FILES,
     design_margin,
-    load_sensor_file,
+    design_scan,
+    load_context,
     run_study,
+    seed_logs,
+    seed_study,
     settling_time,
+    validation_failures,
+    validation_pass,
+    velocity_rows,
 )
 
 
@@ -34,6 +43,55 @@ def test_design_margin_is_the_tightest_criterion() -> None:
     assert design_margin(20.0, 0.95, 0.002) == pytest.approx(0.05)  # the noise floor binds
     assert design_margin(20.0, 0.5, 0.009) == pytest.approx(0.1)  # the constant-wrench error binds
     assert design_margin(9.0, 0.5, 0.0) < 0 and design_margin(20.0, 1.2, 0.0) < 0
+
+
+def _validation_log(
+    v_cut: float = 12.0,
+    w_cut: float = 40.0,
+    noise: dict[str, float] | None = None,
+    steady_state: tuple[float, float] = (0.002, 0.004),
+) -> dict[str, object]:
+    """One validation log's record for the contact-band observer, every figure chosen by hand."""
+    ratios = {
+        "velocity_noise_vs_raw_diff": 0.3,
+        "velocity_noise_vs_filtered_diff": 0.7,
+        "omega_noise_vs_raw_diff": 0.2,
+        "omega_noise_vs_filtered_diff": 0.9,
+    }
+    ratios.update(noise or {})
+    return {
+        "seed_offset": 7,
+        CB: {"velocity_cut": v_cut, "omega_cut": w_cut, **ratios},
+        "contact_band_steady_state_rel": steady_state,
+    }
+
+
+def test_validation_verdict_names_each_missed_criterion() -> None:
+    """Hand-made validation logs: 10x cuts (>=), noise floors below raw and filtered differentiation (<) and
+    constant-wrench errors below 1 % (<); a log passes only when it misses none, and each miss is named."""
+    good = _validation_log()
+    assert validation_pass(good) and validation_failures(good) == []
+    # the bounds: a cut of exactly 10x is met, a noise ratio of exactly 1 and an error of exactly 1 % are not
+    edge = _validation_log(v_cut=10.0, w_cut=10.0)
+    assert validation_pass(edge)
+    bad = _validation_log(
+        v_cut=9.5,
+        noise={"omega_noise_vs_filtered_diff": 1.0, "velocity_noise_vs_raw_diff": 1.25},
+        steady_state=(0.002, 0.01),
+    )
+    assert not validation_pass(bad)
+    assert validation_failures(bad) == [
+        "linear cut 9.5x",
+        "velocity noise 1.25 of raw differentiation's",
+        "omega noise 1.00 of filtered differentiation's",
+        "constant-torque error 1.00%",
+    ]
+    for one in (
+        _validation_log(w_cut=3.0),
+        _validation_log(noise={"velocity_noise_vs_filtered_diff": 1.5}),
+        _validation_log(steady_state=(0.02, 0.0)),
+    ):
+        assert not validation_pass(one) and len(validation_failures(one)) == 1
 
 
 def test_thesis_sensor_file_matches_the_calibrated_identification_scenario(models_dir: Path) -> None:
@@ -109,24 +167,16 @@ def test_quick_study_writes_table_section_and_meets_steady_state(tmp_path: Path)
 
 
 @pytest.mark.slow
-def test_design_scan_and_validation_score_what_they_say(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_design_scan_and_validation_score_what_they_say() -> None:
     """On a two-point grid and one design/validation seed each: the scan's worst case is over the design
     logs, exactly one design per part is marked, the validation logs are others, and the verdicts follow the
     figures."""
-    import workbench.studies.estimators as est
-
-    monkeypatch.setattr(est, "DESIGN_SEED_OFFSETS", (0, 1))
-    monkeypatch.setattr(est, "VALIDATION_SEED_OFFSETS", (2,))
-    monkeypatch.setattr(
-        est,
-        "DESIGN_SCAN",
-        {
-            "linear": (("force_rms_N", (0.5, 2.0)),),
-            "angular": (("torque_rms_N_m", (7e-5, 1e-2)),),
-        },
-    )
-    ctx = est._load(quick=True)
-    scan = est._design_scan(ctx)
+    grid = {
+        "linear": (("force_rms_N", (0.5, 2.0)),),
+        "angular": (("torque_rms_N_m", (7e-5, 1e-2)),),
+    }
+    ctx = load_context(quick=True)
+    scan = design_scan(ctx, grid=grid, offsets=(0, 1))
     assert [d["part"] for d in scan] == ["linear", "linear", "angular", "angular"]
     for part in ("linear", "angular"):
         rows = [d for d in scan if d["part"] == part]
@@ -135,22 +185,31 @@ def test_design_scan_and_validation_score_what_they_say(monkeypatch: pytest.Monk
         assert best["best_margin"]
     # the worst case over the design logs, recomputed independently for one design
     d = scan[1]
-    design = est.design_contact_band(
+    design = design_contact_band(
         ctx["flotor"], replace(ctx["contact_band"], force_rms_N=2.0), ctx["sensors"]["thesis"]
     )
     cuts = []
     for off in (0, 1):
-        lg = est._seed_logs(ctx, off)
-        rows = est._velocity_rows(ctx, lg["hand_shaking"], lg["rest"], design)
-        cuts.append(rows["observer"]["velocity_rms_contact_m_s"] / rows[est.CB]["velocity_rms_contact_m_s"])
+        lg = seed_logs(ctx, off)
+        rows = velocity_rows(ctx, lg["hand_shaking"], lg["rest"], design)
+        cuts.append(rows["observer"]["velocity_rms_contact_m_s"] / rows[CB]["velocity_rms_contact_m_s"])
     assert d["cut"] == pytest.approx(min(cuts), rel=1e-12)
-    assert d["margin"] == est.design_margin(d["cut"], d["noise_vs_filtered_diff"], d["steady_state_rel"])
+    assert d["margin"] == design_margin(d["cut"], d["noise_vs_filtered_diff"], d["steady_state_rel"])
     # the task's RMS widens the angular filter: a large cut and a noise floor above the filtered difference
     wide = scan[3]
     assert wide["cut"] > 30 and wide["noise_vs_filtered_diff"] > 1 and not wide["best_margin"]
-    seeds = est._seed_study(ctx)
+    seeds = seed_study(ctx, offsets=(2,))
     (p,) = seeds["per_seed"]
-    assert p["seed_offset"] == 2 and 2 not in est.DESIGN_SEED_OFFSETS
-    assert est._validation_pass(p) == (not est._validation_failures(p))
-    worst = seeds["worst"][est.CB]
-    assert worst["velocity_cut_min"] == p[est.CB]["velocity_cut"]
+    assert p["seed_offset"] == 2
+    # the verdict on the validation log, recomputed from its figures against the bounds of issue #4
+    c = p[CB]
+    noise = [c[f"{k}_noise_vs_{ref}_diff"] for k in ("velocity", "omega") for ref in ("raw", "filtered")]
+    expected = (
+        min(c["velocity_cut"], c["omega_cut"]) >= 10
+        and max(noise) < 1
+        and max(p["contact_band_steady_state_rel"]) < 0.01
+    )
+    assert validation_pass(p) is expected
+    assert (validation_failures(p) == []) is expected
+    worst = seeds["worst"][CB]
+    assert worst["velocity_cut_min"] == p[CB]["velocity_cut"]

@@ -5,16 +5,17 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from workbench import identification as idf
 from workbench.core.tolerances import EXACT_ABS, EXACT_REL, IDENTIFICATION_EXACT_REL
-from workbench.identification import identification as idf
 from workbench.identification.log_format import log_from_arrays
 from workbench.model import rigid_body as rb
 from workbench.model.quaternion import (
+    batch_exp,
+    batch_log,
     kinematics_body,
     quat_exp,
     quat_log,
     quat_multiply,
-    random_unit_quaternions,
     rotation_matrix,
 )
 from workbench.simulation.excitation import prbs_wrench
@@ -102,18 +103,6 @@ def test_vectorised_regressor_matches_casadi(rng):
         np.testing.assert_allclose(
             A[k], np.array(rb.regressor(a[k], w[k], wd[k])), rtol=EXACT_REL, atol=EXACT_ABS
         )
-
-
-def test_quaternion_helpers_match_the_quaternion_module(rng):
-    q = random_unit_quaternions(rng, 10)
-    p = random_unit_quaternions(rng, 10)
-    for k in range(10):
-        np.testing.assert_allclose(idf._qmul(p[k], q[k]), quat_multiply(p[k], q[k]), atol=EXACT_ABS)
-        np.testing.assert_allclose(idf._qlog(q[k]), quat_log(q[k]), atol=1e-9)
-        phi = rng.normal(size=3)
-        np.testing.assert_allclose(idf._qexp(phi), quat_exp(phi), atol=EXACT_ABS)
-        v = rng.normal(size=3)
-        np.testing.assert_allclose(idf._rotate_to_body(q[k], v), rotation_matrix(q[k]).T @ v, atol=1e-12)
 
 
 def test_sign_flips_do_not_change_the_estimate(clean_log, flotor):
@@ -256,9 +245,9 @@ def test_sample_age_correction_undoes_a_known_acquisition_skew(clean_log, flotor
     age = np.array([500, 400, 300, 200, 100, 0]) * 1e-6
     dt = clean_log.dt
     p = np.column_stack([idf.resample_ahead(clean_log.position[:, j], -age[j] / dt) for j in range(3)])
-    phi = idf._qlog(clean_log.attitude)
+    phi = batch_log(clean_log.attitude)
     phi = np.column_stack([idf.resample_ahead(phi[:, j], -age[3 + j] / dt) for j in range(3)])
-    q = idf._qexp(phi)
+    q = batch_exp(phi)
     skewed = log_from_arrays(
         {
             "t": clean_log.t,

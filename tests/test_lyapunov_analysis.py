@@ -1,4 +1,5 @@
-"""Tests of :mod:`workbench.lyapunov.analysis` against the reference problems (independent answers)."""
+"""Tests of the Lyapunov analyses of :mod:`workbench.lyapunov` (candidate checks, falsifier, regions of
+attraction, Lyapunov search) against the reference problems (independent answers)."""
 
 from __future__ import annotations
 

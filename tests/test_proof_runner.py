@@ -1,4 +1,4 @@
-"""Tests for workbench.verification.proof_runner: result types, exact JSON data, exact linear algebra, discovery."""
+"""Tests for workbench.verification.proof_runner: results, exact JSON, exact linear algebra, discovery."""
 
 from __future__ import annotations
 

@@ -17,12 +17,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from workbench.cli.lyapunov import verify_section
 from workbench.estimation.error_systems import (
     printed_torque_error_system_3d,
     torque_error_system_3d_hemisphere,
 )
 from workbench.report.section import read_section
+from workbench.studies.verification import verify_section
 from workbench.verification.proof_runner import (
     ProofResult,
     discover_proof_files,

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from workbench.core.tolerances import EXACT_REL
+from workbench.core.tolerances import EXACT_ABS, EXACT_REL
 from workbench.model import quaternion as Q
 
 finite = st.floats(-1.0, 1.0, allow_nan=False)
@@ -142,3 +142,42 @@ def test_batch_forms_agree_with_the_symbolic_ones(rng):
         np.testing.assert_allclose(Q.batch_exp(phi)[k], Q.quat_exp(phi[k]), atol=TOL)
         np.testing.assert_allclose(Q.batch_log(P)[k], Q.quat_log(P[k]), atol=1e-12)
     np.testing.assert_allclose(Q.batch_conjugate(P)[:, 1:], -P[:, 1:])
+
+
+def test_batch_helpers_match_the_symbolic_ones_row_by_row(rng):
+    # The batch forms used by identification (workbench.identification.motion), one row at a time.
+    q = Q.random_unit_quaternions(rng, 10)
+    p = Q.random_unit_quaternions(rng, 10)
+    for k in range(10):
+        np.testing.assert_allclose(Q.batch_multiply(p[k], q[k]), Q.quat_multiply(p[k], q[k]), atol=EXACT_ABS)
+        np.testing.assert_allclose(Q.batch_log(q[k]), Q.quat_log(q[k]), atol=1e-9)
+        phi = rng.normal(size=3)
+        np.testing.assert_allclose(Q.batch_exp(phi), Q.quat_exp(phi), atol=EXACT_ABS)
+        v = rng.normal(size=3)
+        np.testing.assert_allclose(Q.batch_rotate_to_body(q[k], v), Q.rotation_matrix(q[k]).T @ v, atol=1e-12)
+
+
+def test_batch_rotate_to_body_and_skew_on_many_rows(rng):
+    q = Q.random_unit_quaternions(rng, 30)
+    v = rng.normal(size=(30, 3))
+    body = Q.batch_rotate_to_body(q, v)
+    mats = Q.batch_rotation_matrices(q)
+    np.testing.assert_allclose(body, np.einsum("kji,kj->ki", mats, v), atol=1e-12)
+    S = Q.batch_skew(v)
+    assert S.shape == (30, 3, 3)
+    for k in range(30):
+        np.testing.assert_array_equal(S[k], Q.skew(v[k]))
+        np.testing.assert_allclose(S[k] @ body[k], np.cross(v[k], body[k]), atol=EXACT_ABS)
+
+
+def test_batch_sign_continuous_undoes_sign_flips(rng):
+    # A smooth attitude path with every third row negated (and the first kept): the flips are undone.
+    phi = np.cumsum(rng.normal(scale=0.05, size=(50, 3)), axis=0)
+    smooth = Q.batch_exp(phi)
+    flipped = smooth.copy()
+    flipped[1::3] *= -1
+    out = Q.batch_sign_continuous(flipped)
+    np.testing.assert_array_equal(out, smooth)
+    assert np.all(np.sum(out[1:] * out[:-1], axis=1) > 0)
+    # Starting from a negated first row, the whole path follows its sign.
+    np.testing.assert_array_equal(Q.batch_sign_continuous(-flipped), -smooth)

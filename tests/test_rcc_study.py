@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workbench.control.rcc import _LoopBuilder
+from workbench.control import LoopBuilder, RCCConfig
 from workbench.core.units import CM
 from workbench.report.section import read_section
 from workbench.studies import rcc as rcc_study
@@ -22,9 +22,9 @@ CLAIMS = (
 )
 
 
-def _cfg(source: str, r_cm: tuple[float, float, float] = (0, 0, 0), K: float = 1000.0) -> rcc_study.RCCConfig:
-    plant, obs, limits = rcc_study._setup()
-    return rcc_study._config("t", plant, r_cm, [K] * 3, [0.2] * 3, source, obs, limits)
+def _cfg(source: str, r_cm: tuple[float, float, float] = (0, 0, 0), K: float = 1000.0) -> RCCConfig:
+    plant, obs, limits = rcc_study.study_setup()
+    return rcc_study.study_config("t", plant, r_cm, [K] * 3, [0.2] * 3, source, obs, limits)
 
 
 def test_fig626_reflection_moves_twice_the_origin() -> None:
@@ -56,7 +56,7 @@ def test_max_stable_stiffness_is_confirmed_in_simulation(source: str) -> None:
 def test_observer_is_quieter_than_differentiation_at_equal_stiffness() -> None:
     z = np.zeros(3)
     cd, co = _cfg("differentiated"), _cfg("observer")
-    ld, lo = _LoopBuilder(cd), _LoopBuilder(co)
+    ld, lo = LoopBuilder(cd), LoopBuilder(co)
     i_d = rcc_study.noise_current_rms(ld, cd, z, 4000.0)
     i_o = rcc_study.noise_current_rms(lo, co, z, 4000.0)
     assert i_d.shape == (6,) and np.all(i_d > 0)
@@ -81,7 +81,7 @@ def test_lever_arm_carries_attitude_noise_into_the_coils() -> None:
         position_quantum_m=sn.position_quantum_m,
         attitude_quantum_rad=sn.attitude_quantum_rad,
     )
-    lb = _LoopBuilder(cfg)
+    lb = LoopBuilder(cfg)
     i0 = rcc_study.noise_current_rms(lb, cfg, np.zeros(3), 8000.0).max()
     i20 = rcc_study.noise_current_rms(lb, cfg, np.array([0.2, 0, 0]), 8000.0).max()
     assert i20 > 1.5 * i0

@@ -9,6 +9,7 @@ import matplotlib.pyplot as plt
 import pytest
 
 from workbench.report.assemble import THESIS_CLAIMS, build_report
+from workbench.report.markdown import section_markdown
 from workbench.report.render import find_chromium, render
 from workbench.report.section import Block, Claim, Section, read_section, write_section
 
@@ -60,6 +61,42 @@ def test_sections_claims_and_provenance(tmp_path):
     assert md.count("the rcc stage has not produced a section") == len(untested)
     prov = json.loads((tmp_path / "out" / "provenance.json").read_text())
     assert "package casadi" in prov and any(k.startswith("model models/") for k in prov)
+
+
+def test_one_markdown_renderer_for_studies_and_report(tmp_path):
+    """The studies' summaries and the report's twin render blocks alike: captions in italics, floats to six
+    digits, pipes escaped, figures linked with their caption, claims as one contiguous table."""
+    sec = Section(
+        "x",
+        "A study",
+        "python -m study out",
+        blocks=(
+            Block("text", "Para one.\n\nPara two."),
+            Block("table", "cap", ("a", "|b|"), ((1, 2.0 / 3.0), ("|x|", "y"))),
+            Block("figure", "a line", path="f.png"),
+        ),
+        claims=(Claim("c1", "t1", "m1", "confirmed"), Claim("c2", "|e| < 1", "m2", "refuted", "why")),
+    )
+    assert section_markdown(sec) == (
+        "# A study\n\n"
+        "Command: `python -m study out`\n\n"
+        "Para one.\n\nPara two.\n\n"
+        "*cap*\n\n| a | \\|b\\| |\n|---|---|\n| 1 | 0.666667 |\n| \\|x\\| | y |\n\n"
+        "![a line](f.png)\n\n*a line*\n\n"
+        "## Claims\n\n"
+        "| claim | thesis | measured | verdict | reason |\n|---|---|---|---|---|\n"
+        "| c1 | t1 | m1 | confirmed |  |\n| c2 | \\|e\\| < 1 | m2 | refuted | why |\n"
+    )
+    assert section_markdown(sec, heading="Other").startswith("# Other\n\nCommand:")
+    make_section(tmp_path, "identification")
+    _, md_path = build_report(tmp_path / "build", tmp_path / "out")
+    md = md_path.read_text()
+    assert "*t*\n\n| a | b |\n|---|---|\n| 1 | 2.5 |\n" in md
+    assert "![a line](report_figures/identification_f.png)\n\n*a line*\n" in md
+    assert (tmp_path / "out" / "report_figures" / "identification_f.png").is_file()
+    claims = md[md.index("## Claims of the thesis") :].split("\n\n", 1)[1].split("\n\n", 1)[0].splitlines()
+    assert claims[0] == "| claim | thesis | workbench | verdict | reason |"
+    assert len(claims) == 2 + len(THESIS_CLAIMS)  # header, rule, one row per claim: no blank lines between
 
 
 def test_quick_builds_are_marked(tmp_path):

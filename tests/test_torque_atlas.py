@@ -1,9 +1,14 @@
-"""Tests of workbench.studies.atlas: nondimensionalisation, local certificates, regions, counterexamples."""
+"""Tests of workbench.studies.atlas: nondimensionalisation, local certificates, regions, counterexamples.
+
+The generic certificates of a matrix (eigenvalue signs, LMI rate) have their own oracle tests in
+tests/test_lyapunov_linear_stability.py; here they are used on the atlas's linearisations.
+"""
 
 from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
@@ -11,8 +16,9 @@ import pytest
 
 from workbench.core.tolerances import ERROR_SYSTEM_IDENTITY_REL
 from workbench.estimation.error_systems import torque_error_system_3d
+from workbench.lyapunov import certified_eigenvalues, lmi_certificate
 from workbench.report.section import read_section
-from workbench.studies.atlas import atlas as ta
+from workbench.studies import atlas as ta
 
 
 def test_thesis_gains_damping_ratio() -> None:
@@ -68,8 +74,8 @@ def test_two_parameter_sets_with_the_same_numbers_agree() -> None:
     b = ta.cell_spec(0.8, 0.6, kp=1.3, inertia=2.5e-3)
     assert a.kv != b.kv and a.r == pytest.approx(b.r, rel=1e-14)
     # same scaled eigenvalues, same verdicts
-    ea = ta.certified_eigenvalues(ta.scaled_linearisation(a.r, a.sigma)[0])
-    eb = ta.certified_eigenvalues(ta.scaled_linearisation(b.r, b.sigma)[0])
+    ea = certified_eigenvalues(ta.scaled_linearisation(a.r, a.sigma)[0])
+    eb = certified_eigenvalues(ta.scaled_linearisation(b.r, b.sigma)[0])
     assert ea.sign == eb.sign and ea.max_real == pytest.approx(eb.max_real, rel=1e-10)
     # physical trajectories of the derived systems coincide in scaled units (mu = kv m, t = 2 lambda / kv t~)
     Xs = ta.sample_initial_states(6, seed=2)
@@ -83,18 +89,18 @@ def test_two_parameter_sets_with_the_same_numbers_agree() -> None:
     # and the scaled simulator gives the same states
     Y = Xs.copy()
     for _ in range(800):
-        Y = ta._rk4_step(Y, a.r, a.sigma, t_scaled / 800, None)
+        Y = ta.rk4_step(Y, a.r, a.sigma, t_scaled / 800)
     assert np.max(np.abs(Y - outs[0])) < 1e-8
 
 
 @pytest.mark.parametrize("r", [0.05, 0.79, 1.0, 25.0])
 def test_closed_form_stability_boundary(r: float) -> None:
     sc = ta.critical_torque_fraction(r)
-    below = ta.certified_eigenvalues(ta.scaled_linearisation(r, sc - 1e-3)[0])
-    above = ta.certified_eigenvalues(ta.scaled_linearisation(r, min(sc + 1e-3, 0.9999))[0])
+    assert sc + 1e-3 < 1  # every r here leaves room above the boundary
+    below = certified_eigenvalues(ta.scaled_linearisation(r, sc - 1e-3)[0])
+    above = certified_eigenvalues(ta.scaled_linearisation(r, sc + 1e-3)[0])
     assert below.sign == "negative" and below.inertia_certified
-    if sc + 1e-3 < 1:
-        assert above.sign == "positive" and above.inertia_certified and above.n_unstable == 2
+    assert above.sign == "positive" and above.inertia_certified and above.n_unstable == 2
 
 
 def test_eigenvalues_match_the_quadratic_factors() -> None:
@@ -110,8 +116,8 @@ def test_eigenvalues_match_the_quadratic_factors() -> None:
 
 def test_lmi_certificate_rate_below_spectral_abscissa() -> None:
     A, _ = ta.scaled_linearisation(0.79, 0.5)
-    eig = ta.certified_eigenvalues(A)
-    lmi = ta.lmi_certificate(A, -eig.max_real)
+    eig = certified_eigenvalues(A)
+    lmi = lmi_certificate(A, -eig.max_real)
     assert lmi is not None and lmi.validated
     assert 0 < lmi.alpha < -eig.max_real
     L = A.T @ lmi.P + lmi.P @ A + 2 * lmi.alpha * lmi.P
@@ -223,6 +229,27 @@ def test_sos_region_matches_the_analytic_level() -> None:
 
 
 @pytest.mark.slow
+def test_sos_level_search_below_the_sampled_bound() -> None:
+    # The search of analyse_cell: rho_hi / 2 first, then 0.6 of the way up the bracket after a success and a
+    # third of the way up after a failure; the reported level is the largest validated one.
+    r, sigma = 1 / 16, 0.5
+    P = ta.analytic_lyapunov_matrix()
+    hi = ta.sampled_level_bound(r, sigma, P)
+    reg = ta.sos_region_of_attraction(r, sigma, P, "analytic", rho_hi=hi, steps=3)
+    assert reg.n_solves == 3 == len(reg.rho_tried)
+    lo, top, expect = 0.0, hi, 0.5 * hi
+    for level, ok in reg.rho_tried:
+        assert level == pytest.approx(expect, rel=1e-15)
+        lo, top = (level, top) if ok else (lo, level)
+        expect = lo + (0.6 if ok else 1 / 3) * (top - lo)
+    assert reg.validated and reg.rho == max(level for level, ok in reg.rho_tried if ok)
+    # a sampled state with V' >= 0 bounds every certified level; the analytic level is certified (V_a' < 0)
+    assert reg.rho < hi
+    rho_a = ta.analytic_roa_level(r, sigma)
+    assert rho_a is not None and hi > rho_a
+
+
+@pytest.mark.slow
 def test_periodic_orbit_on_the_axis_is_unstable() -> None:
     po = ta.periodic_orbit(1 / 16, 0.3)
     assert po is not None
@@ -231,7 +258,7 @@ def test_periodic_orbit_on_the_axis_is_unstable() -> None:
 
 
 @pytest.mark.slow
-def test_single_cell_cli_and_quick_atlas(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_single_cell_cli_and_quick_atlas(tmp_path: Path) -> None:
     assert ta.main([str(tmp_path / "one"), "--quick", "--cell", "0.5625,0.5"]) == 0
     cell = json.loads((tmp_path / "one" / "torque3d_cells" / "grid_z0p5625_s0p5.json").read_text())
     assert cell["locally_stable"] and cell["global"] == "refuted"
@@ -262,3 +289,12 @@ def test_single_cell_cli_and_quick_atlas(tmp_path) -> None:  # type: ignore[no-u
     # resumable: a second run reuses every cell file
     doc2 = ta.run_atlas(tmp_path / "atlas", quick=True, workers=1, progress=False)
     assert doc2["header"]["sweep_wall_time_s"] < doc["header"]["sweep_wall_time_s"]
+
+
+def test_package_facade_exports_every_name() -> None:
+    # the names of the single module before the split, and the seams made public by it
+    for name in ta.__all__:
+        assert getattr(ta, name) is not None, name
+    for name in ("AtlasConfig", "run_cells", "analyse_cell", "sample_initial_states", "rk4_step", "cell_job"):
+        assert name in ta.__all__
+    assert ta.certified_eigenvalues is certified_eigenvalues and ta.lmi_certificate is lmi_certificate

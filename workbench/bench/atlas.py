@@ -6,7 +6,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from workbench.studies.atlas.atlas import AtlasConfig, analyse_cell, cell_spec, run_cells
+from workbench.studies.atlas.cell import AtlasConfig, analyse_cell
+from workbench.studies.atlas.numbers import cell_spec
+from workbench.studies.atlas.sweep import run_cells
 
 __all__ = ["bench"]
 

@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from workbench.control.rcc import _LoopBuilder, load_control_config, rcc_controller
+from workbench.control import LoopBuilder, load_control_config, rcc_controller
 from workbench.core.resources import models_dir
 from workbench.model.rigid_body import FlotorParams
 from workbench.simulation.simulate import Scenario, Simulator
@@ -27,7 +27,7 @@ def bench() -> list[tuple[str, float, str]]:
     for _ in range(n):
         _, x, _ = ctrl.step(x, [0, 0, 0], [1, 0, 0, 0], np.zeros(6), 0.0)
     step_us = (time.perf_counter() - t0) / n * 1e6
-    lb = _LoopBuilder(cfg)
+    lb = LoopBuilder(cfg)
     t0 = time.perf_counter()
     for _ in range(5):
         lb.linearise(cfg.params)
@@ -36,7 +36,7 @@ def bench() -> list[tuple[str, float, str]]:
     m = cfg.model.mass * 1.1
     cx = np.cross(np.eye(3), cfg.model.com)
     wrong = FlotorParams.create(m, cfg.model.com, cfg.model.inertia_com * 1.2 - m * cx @ cx)
-    lbw = _LoopBuilder(replace(cfg, model=wrong, plant=cfg.model))
+    lbw = LoopBuilder(replace(cfg, model=wrong, plant=cfg.model))
     t0 = time.perf_counter()
     for _ in range(5):
         lbw.linearise(cfg.params)

@@ -8,7 +8,7 @@ import time
 import numpy as np
 
 from workbench.core.resources import models_dir
-from workbench.identification.identification import (
+from workbench.identification import (
     Motion,
     RecursiveLeastSquares,
     least_squares,

@@ -6,6 +6,7 @@ import time
 
 import numpy as np
 
+from workbench.core.resources import models_dir
 from workbench.estimation.contact_band_observer import (
     build_contact_band_update,
     contact_band_state,
@@ -21,9 +22,10 @@ from workbench.estimation.observers import (
 )
 from workbench.model.rigid_body import load_flotor
 from workbench.model.sensor import load_sensor_file
-from workbench.studies.estimators import MODELS
 
 __all__ = ["bench"]
+
+MODELS = models_dir()
 
 
 def bench() -> list[tuple[str, float, str]]:

@@ -6,7 +6,8 @@ diagnostics. Without it, a readable table (thesis units: kg, cm, g m^2). ``--ad-
 coordinates at the sample instant from the multiplexed A/D timing of the workbench's sensor model (x read
 0.5 ms before the sample instant, then 0.1 ms apart, rz at it; thesis 2.4.2).
 
-``workbench identify --study OUT [--quick]`` runs the Chapter 2 reproduction (:mod:`workbench.studies.identification`) and
+``workbench identify --study OUT [--quick]`` runs the Chapter 2 reproduction
+(:mod:`workbench.studies.identification`) and
 writes its report section (``OUT/section.json`` and figures), identified models, logs and ``summary.md``
 under ``OUT``; ``--quick`` shortens it for ``make report QUICK=1`` (marked so in the section).
 """
@@ -22,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from workbench.core.units import CM, G_M2
-from workbench.identification.identification import (
+from workbench.identification import (
     DEFAULT_CUTOFF_HZ,
     IdentificationError,
     IdentificationResult,

@@ -1,49 +1,62 @@
 """Generated C for the 500 Hz loop: configuration, the guarded symbolic models, C generation from the
-templates, building, ctypes loading, software-in-the-loop checks and rounding-error bounds.
+templates, building, ctypes loading, software-in-the-loop checks, speed and rounding-error bounds.
+
+One module per step, each importing the concrete modules it needs:
+
+* :mod:`~workbench.codegen.configuration` -- ``models/codegen.toml`` (:func:`load_codegen_config`) and the
+  fixed interface of the generated code (precisions, step outputs, fault bits, template files);
+* :mod:`~workbench.codegen.models` -- the guarded step, the observer and the square-root RLS update as
+  CasADi functions (:func:`build_models`);
+* :mod:`~workbench.codegen.generate` -- C from the templates and CasADi's generator, with the manifest
+  (:func:`generate`);
+* :mod:`~workbench.codegen.build` -- the Makefile builds and the Cortex-M4F size (:func:`build_library`,
+  :func:`arm_size`);
+* :mod:`~workbench.codegen.c_library` -- the built C through ctypes and the SIL driver (:class:`CLibrary`,
+  :func:`run_driver`);
+* :mod:`~workbench.codegen.sil` -- software-in-the-loop input vectors and checks;
+* :mod:`~workbench.codegen.closed_loop` -- the scenario's closed loop flown by the C step;
+* :mod:`~workbench.codegen.timing` -- the speed of the C step beside CasADi and NumPy (:func:`measure_speed`);
+* :mod:`~workbench.codegen.rounding_error` -- first-order rounding-error bounds of SX functions.
 
 Imports the library layers below it (core, model, estimation, identification, control, simulation).
 """
 
-from workbench.codegen.codegen import (
+from workbench.codegen.build import (
+    TUNED_ARCH,
+    arm_size,
+    build_library,
+)
+from workbench.codegen.c_library import (
+    CFunction,
+    CLibrary,
+    ControllerInstance,
+    run_driver,
+)
+from workbench.codegen.closed_loop import run_closed_loop_c
+from workbench.codegen.configuration import (
     API_INPUTS,
     API_OUTPUTS,
     FAULT_BITS,
+    FINITE_LIMIT,
     FUNCTION_NAMES,
+    GENERATOR_VERSION,
     PRECISIONS,
-    RLS_SINGLE_PRIOR,
     STEP_OUTPUTS,
-    TUNED_ARCH,
-    CFunction,
-    CLibrary,
+    TEMPLATE_FILES,
     CodegenConfig,
     CodegenError,
-    ControllerInstance,
-    GeneratedModels,
     GuardLimits,
-    SingleCheck,
-    api_records,
-    arm_size,
-    build_library,
+    load_codegen_config,
+)
+from workbench.codegen.generate import generate
+from workbench.codegen.models import (
+    RLS_SINGLE_PRIOR,
+    GeneratedModels,
     build_models,
-    controller_states,
-    double_error,
-    generate,
     guarded_controller_model,
     guarded_step,
-    load_codegen_config,
-    random_step_inputs,
-    reference_outputs,
-    reference_trajectory,
-    rls_data,
     rls_initial_sqrt,
     rls_update,
-    run_closed_loop_c,
-    run_driver,
-    sil_observer_inputs,
-    sil_rls_inputs,
-    sil_step_inputs,
-    single_check,
-    to_single,
 )
 from workbench.codegen.rounding_error import (
     LIBM_ULPS,
@@ -52,16 +65,39 @@ from workbench.codegen.rounding_error import (
     ErrorBound,
     rounding_error_bound,
 )
+from workbench.codegen.sil import (
+    SingleCheck,
+    api_records,
+    controller_states,
+    double_error,
+    random_step_inputs,
+    reference_outputs,
+    reference_trajectory,
+    rls_data,
+    sil_observer_inputs,
+    sil_rls_inputs,
+    sil_step_inputs,
+    single_check,
+    to_single,
+)
+from workbench.codegen.timing import (
+    measure_speed,
+    numpy_pid_step,
+    numpy_step,
+)
 
 __all__ = [
     "API_INPUTS",
     "API_OUTPUTS",
     "FAULT_BITS",
+    "FINITE_LIMIT",
     "FUNCTION_NAMES",
+    "GENERATOR_VERSION",
     "LIBM_ULPS",
     "PRECISIONS",
     "RLS_SINGLE_PRIOR",
     "STEP_OUTPUTS",
+    "TEMPLATE_FILES",
     "TUNED_ARCH",
     "U_DOUBLE",
     "U_SINGLE",
@@ -84,6 +120,9 @@ __all__ = [
     "guarded_controller_model",
     "guarded_step",
     "load_codegen_config",
+    "measure_speed",
+    "numpy_pid_step",
+    "numpy_step",
     "random_step_inputs",
     "reference_outputs",
     "reference_trajectory",

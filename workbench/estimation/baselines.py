@@ -43,6 +43,7 @@ from workbench.model.quaternion import (
     batch_log,
     batch_multiply,
     batch_rotation_matrices,
+    batch_sign_continuous,
     quat_conjugate,
     quat_exp,
     quat_multiply,
@@ -139,7 +140,7 @@ def _log_arrays(signals: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarr
         if key not in signals:
             raise KeyError(f"baselines: the log has no signal {key!r}")
     P = np.asarray(signals["position_measured"], dtype=float)
-    Q = np.asarray(signals["attitude_measured"], dtype=float).copy()
+    Q = np.asarray(signals["attitude_measured"], dtype=float)
     W = np.asarray(signals["wrench_applied"], dtype=float)
     n = P.shape[0]
     if P.shape != (n, 3) or Q.shape != (n, 4) or W.shape != (n, 6):
@@ -147,14 +148,7 @@ def _log_arrays(signals: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarr
     if not (np.all(np.isfinite(P)) and np.all(np.isfinite(Q)) and np.all(np.isfinite(W))):
         raise ValueError("baselines: the log has non-finite samples (the baselines do not hold estimates)")
     # Sign continuity of the measured quaternion (q and -q are the same attitude).
-    for k in range(1, n):
-        if Q[k] @ Q[k - 1] < 0:
-            Q[k] = -Q[k]
-    return P, Q, W
-
-
-def _rotations(Q: np.ndarray) -> np.ndarray:
-    return batch_rotation_matrices(Q)
+    return P, batch_sign_continuous(Q), W
 
 
 def _body_wrench_to_com_inertial(
@@ -187,7 +181,7 @@ def _inertial_inertia(Rs: np.ndarray, Jc: np.ndarray) -> np.ndarray:
 
 def _differences(P: np.ndarray, Q: np.ndarray, flotor: FlotorParams, dt: float) -> dict[str, np.ndarray]:
     """Backward differences: COM velocity and inertial angular velocity at t_(k-1/2) (row 0: zero)."""
-    Rs = _rotations(Q)
+    Rs = batch_rotation_matrices(Q)
     pc = P + np.einsum("kij,j->ki", Rs, flotor.com)
     v = np.zeros_like(pc)
     v[1:] = np.diff(pc, axis=0) / dt
@@ -223,7 +217,7 @@ def numerical_differentiation(
     a = np.zeros_like(d["v_com"])
     a[2:] = np.diff(d["v_com"][1:], axis=0) / dt
     f_raw = flotor.mass * a - _mean_prev_two(f_app) - flotor.mass * g
-    J_mid = _inertial_inertia(_rotations(d["q_mid"]), flotor.inertia_com)
+    J_mid = _inertial_inertia(batch_rotation_matrices(d["q_mid"]), flotor.inertia_com)
     h = np.einsum("kij,kj->ki", J_mid, d["omega"])
     hdot = np.zeros_like(h)
     hdot[2:] = np.diff(h[1:], axis=0) / dt
@@ -266,14 +260,14 @@ def momentum_observer(
     dt = cfg.dt
     K = cfg.momentum_gain_1_s
     g = np.array([0.0, 0.0, -cfg.gravity_m_s2])
-    Rs = _rotations(Q)
+    Rs = batch_rotation_matrices(Q)
     f_app, t_app = _body_wrench_to_com_inertial(W, Rs, flotor.com)
     u_f = f_app + flotor.mass * g
     if velocity == "true":
         for key in ("velocity", "omega_body", "attitude"):
             if key not in signals:
                 raise KeyError(f"momentum_observer(velocity='true'): the log has no signal {key!r}")
-        R_true = _rotations(np.asarray(signals["attitude"], dtype=float))
+        R_true = batch_rotation_matrices(np.asarray(signals["attitude"], dtype=float))
         w_I = np.einsum("kij,kj->ki", R_true, np.asarray(signals["omega_body"], dtype=float))
         v_c = np.asarray(signals["velocity"], dtype=float) + np.cross(
             w_I, np.einsum("kij,j->ki", R_true, flotor.com)
@@ -283,7 +277,7 @@ def momentum_observer(
     elif velocity == "differentiated":
         d = _differences(P, Q, flotor, dt)
         v_c, w_I = d["v_com"], d["omega"]
-        J_I = _inertial_inertia(_rotations(d["q_mid"]), flotor.inertia_com)
+        J_I = _inertial_inertia(batch_rotation_matrices(d["q_mid"]), flotor.inertia_com)
         # momentum at t_(k-1/2): the interval [t_(j-1/2), t_(j+1/2)) sees half of rows j-1 and j.
         u_f_int = 0.5 * (u_f + np.vstack([u_f[:1], u_f[:-1]]))
         u_t_int = 0.5 * (t_app + np.vstack([t_app[:1], t_app[:-1]]))
@@ -377,7 +371,7 @@ def kalman_filter(
     dt = cfg.dt
     m = flotor.mass
     g = np.array([0.0, 0.0, -cfg.gravity_m_s2])
-    Rs = _rotations(Q)
+    Rs = batch_rotation_matrices(Q)
     f_app, t_app = _body_wrench_to_com_inertial(W, Rs, flotor.com)
     u = f_app + m * g
     pc = P + np.einsum("kij,j->ki", Rs, flotor.com)

@@ -11,7 +11,8 @@ observer ``v_err = kv f0 / (m kp)``, and (3.30) ``mu = kv e sgn(e0)`` for the at
   bias is removed while the second observer still filters).
 
 The discrete update :func:`build_corrected_update` runs both observers (exact ZOH for the linear ones, CF4 for
-the attitude ones; see :mod:`workbench.estimation.observers`) and is the Function the RCC loop runs in the loop.
+the attitude ones; see :mod:`workbench.estimation.observers`) and is the Function the RCC loop runs in the
+loop.
 """
 
 from __future__ import annotations
@@ -166,13 +167,15 @@ def build_corrected_update(model: EstimatorModel, sign_mode: str | None = None) 
 def run_corrected(
     signals: Mapping[str, np.ndarray], model: EstimatorModel, *, sign_mode: str | None = None
 ) -> dict[str, np.ndarray]:
-    """Run :func:`build_corrected_update` offline over a log (see :func:`workbench.estimation.observers.run_estimator`).
+    """Run :func:`build_corrected_update` offline over a log (as
+    :func:`workbench.estimation.observers.run_estimator` does).
 
     Returns one row per sample: ``wrench_est`` (N, 6) and, each (N, 3), ``velocity``,
     ``velocity_output_corrected``, ``velocity_input_corrected``, ``omega_body``,
     ``omega_body_output_corrected``,
     ``omega_body_input_corrected``; ``flags`` (N, 4); ``state_after`` (N, 2 x 42: both observers' states
-    after each update, first observer first, laid out as in :func:`workbench.estimation.observers.run_estimator`).
+    after each update, first observer first, laid out as in
+    :func:`workbench.estimation.observers.run_estimator`).
     """
     P, Q, W = log_inputs(signals, "run_corrected")
     fun = cached_function(

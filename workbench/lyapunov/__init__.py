@@ -10,20 +10,18 @@ Public API (others rely on these names):
 * :func:`parse_expression` (safe parser for typed candidates).
 """
 
-from workbench.lyapunov.analysis import (
-    CandidateCheck,
-    Counterexample,
-    Domain,
-    LyapunovSearch,
-    RegionOfAttraction,
-    Verdict,
-    check_candidate,
-    falsify,
-    find_lyapunov,
-    region_of_attraction,
-)
+from workbench.lyapunov.attraction_region import region_of_attraction
 from workbench.lyapunov.certificate import Certificate, GramCheck, validate, verified_positive_definite
+from workbench.lyapunov.check import check_candidate
+from workbench.lyapunov.domain import Domain
 from workbench.lyapunov.expression import parse_expression
+from workbench.lyapunov.falsifier import falsify
+from workbench.lyapunov.linear_stability import (
+    EigenCertificate,
+    LMICertificate,
+    certified_eigenvalues,
+    lmi_certificate,
+)
 from workbench.lyapunov.polynomial import (
     Polynomial,
     half_angle_substitution,
@@ -31,6 +29,14 @@ from workbench.lyapunov.polynomial import (
     polynomial_from_sx,
     polynomials_from_sx,
 )
+from workbench.lyapunov.results import (
+    CandidateCheck,
+    Counterexample,
+    LyapunovSearch,
+    RegionOfAttraction,
+    Verdict,
+)
+from workbench.lyapunov.search import find_lyapunov
 from workbench.lyapunov.sos import LinPoly, SOSProgram, SOSSolution, newton_basis, quadratic_lyapunov_lmi
 
 __all__ = [
@@ -38,7 +44,9 @@ __all__ = [
     "Certificate",
     "Counterexample",
     "Domain",
+    "EigenCertificate",
     "GramCheck",
+    "LMICertificate",
     "LinPoly",
     "LyapunovSearch",
     "Polynomial",
@@ -46,10 +54,12 @@ __all__ = [
     "SOSProgram",
     "SOSSolution",
     "Verdict",
+    "certified_eigenvalues",
     "check_candidate",
     "falsify",
     "find_lyapunov",
     "half_angle_substitution",
+    "lmi_certificate",
     "monomials_up_to",
     "newton_basis",
     "parse_expression",

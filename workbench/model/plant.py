@@ -50,8 +50,8 @@ def state_derivative(x: Any, wrench: Any, theta: Any, gravity: Any) -> Any:
 def rk4_substep(x: Any, wrench: Any, theta: Any, gravity: Any, contact: Any, h: Any) -> tuple[Any, Any, Any]:
     """One RK4 substep of length ``h`` (s) with the open-loop wrench held and the contact re-evaluated.
 
-    ``contact`` is the 10-vector of :attr:`workbench.model.environment.ContactPlane.params`, or None (no contact:
-    the contact terms are left out of the graph).
+    ``contact`` is the 10-vector of :attr:`workbench.model.environment.ContactPlane.params`, or None (no
+    contact: the contact terms are left out of the graph).
     Returns the next state, the RK4-weighted mean contact wrench over the substep (for logging) and the
     state derivative at the start of the substep (for dense output).
     """

@@ -31,7 +31,10 @@ __all__ = [
     "batch_exp",
     "batch_log",
     "batch_multiply",
+    "batch_rotate_to_body",
     "batch_rotation_matrices",
+    "batch_sign_continuous",
+    "batch_skew",
     "integrate_body",
     "integrate_inertial",
     "kinematics_body",
@@ -338,3 +341,46 @@ def batch_rotation_matrices(q: np.ndarray) -> np.ndarray:
     R[..., 2, 1] = 2 * (y * z + w * x)
     R[..., 2, 2] = 1 - 2 * (x * x + y * y)
     return R
+
+
+def batch_rotate_to_body(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``R(q)^T v`` row by row: inertial vectors into body coordinates, by the sandwich ``q^* (0, v) q``.
+
+    Parameters
+    ----------
+    q : ndarray, shape (n, 4)
+        Unit attitudes (body to inertial), broadcasting against ``v``.
+    v : ndarray, shape (n, 3)
+        Vectors in inertial coordinates (units carry through).
+    """
+    v = np.asarray(v, dtype=float)
+    vq = np.concatenate([np.zeros((*v.shape[:-1], 1)), v], axis=-1)
+    return batch_multiply(batch_multiply(batch_conjugate(q), vq), q)[..., 1:]
+
+
+def batch_sign_continuous(q: np.ndarray) -> np.ndarray:
+    """The rows of ``q`` (shape ``(n, 4)``, in time order) with signs flipped so that neighbouring rows lie in
+    the same hemisphere.
+
+    ``q`` and ``-q`` are the same attitude; a sign flip between two samples would look like a full turn to a
+    filter or a difference. The first row keeps its sign; row ``k`` is flipped when the number of negative
+    dot products ``q_j . q_(j-1)``, ``j <= k``, is odd.
+    """
+    q = np.asarray(q, dtype=float)
+    d = np.sum(q[1:] * q[:-1], axis=1)
+    flips = np.concatenate([[0], np.cumsum(d < 0)]) % 2
+    return np.where(flips[:, None] == 1, -q, q)
+
+
+def batch_skew(v: np.ndarray) -> np.ndarray:
+    """Skew-symmetric matrices ``[v x]`` (see :func:`skew`) of the rows of ``v``, shape ``(n, 3, 3)``."""
+    v = np.asarray(v, dtype=float)
+    z = np.zeros(v.shape[:-1])
+    return np.stack(
+        [
+            np.stack([z, -v[..., 2], v[..., 1]], axis=-1),
+            np.stack([v[..., 2], z, -v[..., 0]], axis=-1),
+            np.stack([-v[..., 1], v[..., 0], z], axis=-1),
+        ],
+        axis=-2,
+    )

@@ -1,5 +1,6 @@
-"""The report: the section format every stage writes, the assembly of sections into HTML and Markdown,
-and rendering checks in headless Chromium.
+"""The report: the section format every stage writes, the assembly of sections into HTML and Markdown
+(one Markdown renderer, :mod:`workbench.report.markdown`, shared with the studies' summaries), and
+rendering checks in headless Chromium.
 
 Imports only :mod:`workbench.core`.
 """
@@ -8,6 +9,13 @@ from workbench.report.assemble import (
     SECTION_ORDER,
     THESIS_CLAIMS,
     build_report,
+)
+from workbench.report.markdown import (
+    block_markdown,
+    cell_text,
+    claims_markdown,
+    section_markdown,
+    table_markdown,
 )
 from workbench.report.render import (
     RenderCheck,
@@ -31,11 +39,16 @@ __all__ = [
     "Claim",
     "RenderCheck",
     "Section",
+    "block_markdown",
     "build_report",
+    "cell_text",
+    "claims_markdown",
     "file_sha256",
-    "input_hashes",
     "find_chromium",
+    "input_hashes",
     "read_section",
     "render",
+    "section_markdown",
+    "table_markdown",
     "write_section",
 ]

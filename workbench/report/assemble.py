@@ -24,6 +24,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from workbench.core.resources import describe_path, models_dir
+from workbench.report.markdown import block_markdown, cell_text, claims_markdown, table_markdown
 from workbench.report.section import Block, Claim, Section, file_sha256, read_section
 
 __all__ = ["SECTION_ORDER", "THESIS_CLAIMS", "build_report", "main"]
@@ -184,19 +185,13 @@ def _img(path: Path) -> str:
     return "data:image/png;base64," + base64.b64encode(path.read_bytes()).decode()
 
 
-def _cell(x: object) -> str:
-    if isinstance(x, float):
-        return f"{x:.6g}"
-    return str(x)
-
-
 def _html_block(b: Block, base: Path) -> str:
     if b.kind == "text":
         return "".join(f"<p>{html.escape(p)}</p>" for p in b.text.split("\n\n") if p.strip())
     if b.kind == "table":
         head = "".join(f"<th>{html.escape(c)}</th>" for c in b.columns)
         body = "".join(
-            "<tr>" + "".join(f"<td>{html.escape(_cell(x))}</td>" for x in r) + "</tr>" for r in b.rows
+            "<tr>" + "".join(f"<td>{html.escape(cell_text(x))}</td>" for x in r) + "</tr>" for r in b.rows
         )
         cap = f"<caption>{html.escape(b.text)}</caption>" if b.text else ""
         return f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
@@ -208,16 +203,12 @@ def _html_block(b: Block, base: Path) -> str:
 
 
 def _md_block(b: Block, base: Path, fig_dir: Path, key: str) -> str:
-    if b.kind == "text":
-        return b.text + "\n"
-    if b.kind == "table":
-        cap = f"*{b.text}*\n\n" if b.text else ""
-        head = "| " + " | ".join(b.columns) + " |\n|" + "---|" * len(b.columns) + "\n"
-        body = "".join("| " + " | ".join(_cell(x).replace("|", "\\|") for x in r) + " |\n" for r in b.rows)
-        return cap + head + body
+    """A block of section ``key`` as Markdown; a figure is copied into ``fig_dir`` and linked there."""
+    if b.kind != "figure":
+        return block_markdown(b)
     target = fig_dir / f"{key}_{Path(b.path).name}"
     target.write_bytes((base / b.path).read_bytes())
-    return f"![{b.text}]({fig_dir.name}/{target.name})\n\n*{b.text}*\n"
+    return block_markdown(b, figure_href=f"{fig_dir.name}/{target.name}")
 
 
 CSS = """
@@ -304,10 +295,7 @@ def build_report(
         "<section id='claims'><h2>Claims of the thesis</h2><table><thead><tr><th>claim</th><th>thesis</th>"
         "<th>workbench</th><th>verdict</th><th>reason</th></tr></thead><tbody>"
     )
-    md.append(
-        "## Claims of the thesis\n\n"
-        "| claim | thesis | workbench | verdict | reason |\n|---|---|---|---|---|\n"
-    )
+    md.append("## Claims of the thesis\n\n" + claims_markdown(claims, measured="workbench"))
     for c in claims:
         cls = "v-" + c.verdict.split()[0]
         h.append(
@@ -315,7 +303,6 @@ def build_report(
             f"<td>{html.escape(c.measured)}</td><td class='{cls}'>{html.escape(c.verdict)}</td>"
             f"<td>{html.escape(c.reason)}</td></tr>"
         )
-        md.append(f"| {c.claim} | {c.thesis} | {c.measured} | {c.verdict} | {c.reason} |\n")
     h.append("</tbody></table></section>")
 
     h.append("<section id='provenance'><h2>Provenance</h2>")
@@ -325,9 +312,7 @@ def build_report(
     h.append("<table><thead><tr><th>item</th><th>value</th></tr></thead><tbody>")
     h.extend(f"<tr><td>{html.escape(a)}</td><td>{html.escape(b)}</td></tr>" for a, b in prov_rows)
     h.append("</tbody></table>")
-    md.append(
-        "\n## Provenance\n\n| item | value |\n|---|---|\n" + "".join(f"| {a} | {b} |\n" for a, b in prov_rows)
-    )
+    md.append("\n## Provenance\n\n" + table_markdown(("item", "value"), prov_rows))
     if problems:
         h.append("<p class='missing'>Unreadable sections: " + html.escape("; ".join(problems)) + "</p>")
         md.append("\nUnreadable sections: " + "; ".join(problems) + "\n")

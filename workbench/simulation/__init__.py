@@ -16,9 +16,6 @@ from workbench.simulation.pid import (
     PIDGains,
     pid_controller,
 )
-from workbench.simulation.scenario import (
-    load_scenario,
-)
 from workbench.simulation.simulate import (
     Excitation,
     InitialState,

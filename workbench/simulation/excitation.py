@@ -6,9 +6,9 @@ has little content above the cutoff, where differentiated position noise dominat
 With a lower band edge the filter is a band-pass: the low frequencies, which move the body a lot for
 little acceleration (the displacement of a free mass is ``a / omega^2``), are left out.
 
-:class:`ShapedExcitation` is the simulator's :class:`~workbench.simulation.simulate.Excitation` with a band-pass and
-a gain per axis; :func:`design_amplitudes` chooses the six gains from the responses of the closed loop to
-each channel, so that the motion and the coil currents stay within given limits.
+:class:`ShapedExcitation` is the simulator's :class:`~workbench.simulation.simulate.Excitation` with a
+band-pass and a gain per axis; :func:`design_amplitudes` chooses the six gains from the responses of the
+closed loop to each channel, so that the motion and the coil currents stay within given limits.
 """
 
 from __future__ import annotations

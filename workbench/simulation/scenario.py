@@ -107,7 +107,7 @@ def _flotor_ref(t: dict[str, Any], key: str, path: Path, name: str) -> FlotorPar
 def _controller(t: dict[str, Any], path: Path, plant: FlotorParams, rate: float) -> ControllerModel:
     kind = get_str(t, "type", path=path, name="controller", choices=("none", "pid", "rcc"))
     if kind == "rcc":
-        from workbench.control.rcc import controller_from_table  # the RCC law of Chapter 6
+        from workbench.control.step import controller_from_table  # the RCC law of Chapter 6
 
         return controller_from_table(dict(t), path, plant, rate)
     if kind == "none":

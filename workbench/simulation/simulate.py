@@ -193,7 +193,7 @@ class Scenario:
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """Signals of a run, one row per control update (see :mod:`workbench.simulation.simulate` for the timing)."""
+    """Signals of a run, one row per control update (timing: see :mod:`workbench.simulation.simulate`)."""
 
     scenario: str
     signals: dict[str, np.ndarray]

@@ -9,9 +9,20 @@ workbench.studies.<name> OUT_DIR [--quick]`` (the identification study through `
 * :mod:`~workbench.studies.estimators` -- force/torque estimators and corrected observers (Chapters 3, 5);
 * :mod:`~workbench.studies.rcc` -- the RCC law and its limits (Chapter 6);
 * :mod:`~workbench.studies.atlas` -- the stability atlas of the 3-D torque estimator (the open question);
-* :mod:`~workbench.studies.multilink_observer` -- the Nicosia-Tomei two-link observer check (Theorem 4).
+* :mod:`~workbench.studies.codegen` -- the generated 500 Hz step, checked in the loop (``workbench codegen``);
+* :mod:`~workbench.studies.multilink_observer` -- the Nicosia-Tomei two-link observer check (Theorem 4);
+* :mod:`~workbench.studies.verification` -- the report section of the proof files (``workbench verify``).
 
 Importing this package imports none of them (each study loads heavy dependencies of its own).
 """
 
-__all__ = ["atlas", "estimators", "flotor", "identification", "multilink_observer", "rcc"]
+__all__ = [
+    "atlas",
+    "codegen",
+    "estimators",
+    "flotor",
+    "identification",
+    "multilink_observer",
+    "rcc",
+    "verification",
+]

@@ -18,7 +18,7 @@ import numpy as np
 
 from workbench.core.units import CM, G_M2
 from workbench.model.sensor import SKEW_OFFSETS_S
-from workbench.report.section import Block, Section, file_sha256, write_section
+from workbench.report.section import Block, Section, input_hashes, write_section
 from workbench.simulation.scenario import load_scenario
 from workbench.simulation.simulate import SimulationResult
 
@@ -71,7 +71,7 @@ def flotor_section(result_path: Path, scenario_path: Path, out_dir: Path) -> Sec
         ("max |position| in the second half", f"{np.abs(s['position'][half:]).max() * 1e3:.4f} mm"),
     )
     act_path = scenario_path.resolve().parents[1] / "actuation.toml"
-    inputs = {str(scenario_path): file_sha256(scenario_path), str(result_path): file_sha256(result_path)}
+    inputs = input_hashes([scenario_path, result_path, *([act_path] if act_path.is_file() else [])])
     if act_path.is_file():
         from workbench.model.actuation import load_actuation
 
@@ -86,7 +86,6 @@ def flotor_section(result_path: Path, scenario_path: Path, out_dir: Path) -> Sec
                 f"{np.round(peak, 3).tolist()} A (limits {act.current_limits.tolist()} A)",
             ),
         )
-        inputs[str(act_path.relative_to(act_path.parents[1]))] = file_sha256(act_path)
     text = (
         "The plant is the Table 2.2 flotor, integrated by RK4 between 500 Hz control updates with a "
         "zero-order hold; the pose sensor adds white noise, 16-bit quantisation and the multiplexed A/D "

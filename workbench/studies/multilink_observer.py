@@ -31,6 +31,7 @@ import numpy as np
 
 from workbench.core.tolerances import LYAPUNOV_EPSILON
 from workbench.lyapunov import LinPoly, Polynomial, SOSProgram, monomials_up_to, polynomial_from_sx, validate
+from workbench.lyapunov.level_search import largest_certified_level
 
 __all__ = [
     "TwoLinkArm",
@@ -236,28 +237,19 @@ def sos_velocity_radius(arm: TwoLinkArm, M: float, steps: int = 4) -> dict[str, 
         t_solve += time.perf_counter() - t0
         return cert.proved
 
-    # doubling from the Theorem 4 velocity radius until a level fails, then bisection
-    lo, hi = 0.0, max(0.1, theorem4_radius(arm, M)["velocity_radius"])
-    n_solves = 0
-    while n_solves < 8:
-        n_solves += 1
-        if not attempt(hi):
-            break
-        lo, hi = hi, 2 * hi
-    else:
-        hi = float("inf")
-    for _ in range(steps if math.isfinite(hi) else 0):
-        mid = 0.5 * (lo + hi)
-        n_solves += 1
-        if attempt(mid):
-            lo = mid
-        else:
-            hi = mid
+    # doubling from the Theorem 4 velocity radius (at most 8 levels) until a level fails, then bisection
+    search = largest_certified_level(
+        attempt,
+        start=max(0.1, theorem4_radius(arm, M)["velocity_radius"]),
+        grow=2.0,
+        max_grow=8,
+        steps=steps,
+    )
     th = theorem4_radius(arm, M)
     return {
-        "velocity_radius": lo,
-        "radius": math.sqrt(th["sigma_min_H"] / th["sigma_max_H"]) * lo,
-        "n_solves": n_solves,
+        "velocity_radius": search.level,
+        "radius": math.sqrt(th["sigma_min_H"] / th["sigma_max_H"]) * search.level,
+        "n_solves": search.attempts,
         "solve_time_s": t_solve,
     }
 

@@ -1,5 +1,5 @@
 """``python -m workbench.studies.atlas OUT_DIR [--quick]``: the torque-estimator stability atlas."""
 
-from workbench.studies.atlas import main
+from workbench.studies.atlas.cli import main
 
 raise SystemExit(main())

@@ -1,0 +1,369 @@
+"""The symbolic models that are generated as C: the guarded control step, the observer and the RLS update.
+
+From a :class:`~workbench.model.controller.ControllerModel` and the coil actuation map :func:`build_models`
+builds three named :class:`casadi.Function`\\ s (:class:`GeneratedModels`):
+
+* ``maglev_step`` -- one guarded control step ``(state, position, attitude, wrench_prev, t) -> (wrench,
+  currents, state_next, signals, fault, saturated)``: the controller's step composed with
+  ``currents_from_wrench`` behind an input guard (see :func:`guarded_step`);
+* ``maglev_observer`` -- the force/torque estimators alone
+  (:func:`workbench.estimation.observers.build_estimator_update`);
+* ``maglev_rls`` -- one recursive-least-squares update of the inertial parameters (:func:`rls_update`),
+  the update of :class:`workbench.identification.RecursiveLeastSquares` in square-root form (it carries a
+  square root of the covariance, so single precision is safe).
+
+All three are built after common-subexpression elimination (exact; ``[codegen] cse``).
+:func:`guarded_controller_model` wraps the guarded step as a controller for the simulator (the SIL
+reference trajectory).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from workbench.codegen.configuration import (
+    CASADI_VERSION,
+    FAULT_BITS,
+    FINITE_LIMIT,
+    GENERATOR_VERSION,
+    STEP_OUTPUTS,
+    TEMPLATE_FILES,
+    CodegenConfig,
+    GuardLimits,
+    template_text,
+)
+from workbench.model.actuation import ActuationModel, load_actuation
+from workbench.model.controller import STEP_INPUTS, ControllerModel
+
+__all__ = [
+    "RLS_SINGLE_PRIOR",
+    "GeneratedModels",
+    "as_sx",
+    "build_models",
+    "guarded_controller_model",
+    "guarded_step",
+    "rls_initial_sqrt",
+    "rls_update",
+]
+
+
+def _all(conds: list[Any]) -> Any:
+    out: Any = ca.SX(1)
+    for c in conds:
+        out = ca.logic_and(out, c)
+    return out
+
+
+def _bounded(v: Any, limit: float) -> Any:
+    """1 where every entry of ``v`` has magnitude <= ``limit`` (0 for NaN: comparisons with NaN are false)."""
+    return _all([ca.fabs(v[i]) <= limit for i in range(v.numel())])
+
+
+def _finite(v: Any) -> Any:
+    return _all([ca.fabs(v[i]) < FINITE_LIMIT for i in range(v.numel())])
+
+
+def as_sx(f: ca.Function) -> ca.Function:
+    """An SX form of ``f`` (code generation and the rounding analysis work on SX)."""
+    return f if f.is_a("SXFunction") else f.expand()
+
+
+def guarded_step(
+    controller: ControllerModel,
+    actuation: ActuationModel,
+    limits: GuardLimits,
+    name: str = "maglev_step",
+) -> ca.Function:
+    """The controller's step behind an input guard, composed with the coil actuation map.
+
+    ``(state, position, attitude, wrench_prev, t) -> (wrench, currents, state_next, signals, fault,
+    saturated)``.
+
+    * The attitude is renormalised before the controller sees it.
+    * Input fault (bits of :data:`FAULT_BITS`): a non-finite position, attitude, applied wrench or ``t``
+      (bit 1); a position coordinate, rotation angle, quaternion norm or wrench component beyond ``limits``
+      (bit 2); a non-finite controller state (bit 8). The controller is then evaluated on safe nominal
+      values (zero position, identity attitude, zero wrench; the initial state for a bad state), so no
+      NaN enters the arithmetic.
+    * Output fault: a non-finite wrench, current, next state or signal (bit 4).
+    * On any fault: zero wrench, zero currents, zero signals, and the state is held (reset to the
+      controller's initial state if it was not finite).
+    * Otherwise ``currents = B^-1 wrench`` clipped to the coils' current limits, ``saturated`` = 1 when
+      clipped.
+    """
+    step = as_sx(controller.step)
+    n, m = controller.n_state, int(step.size1_out(2))
+    x0 = ca.DM(controller.initial_state)
+    s = ca.SX.sym("state", n)
+    p = ca.SX.sym("position", 3)
+    q = ca.SX.sym("attitude", 4)
+    w = ca.SX.sym("wrench_prev", 6)
+    t = ca.SX.sym("t", 1)
+
+    finite_in = _all([_finite(p), _finite(q), _finite(w), _finite(t)])
+    nq2 = ca.sumsqr(q)
+    tol = limits.quaternion_norm_tolerance
+    q_norm_ok = ca.logic_and(nq2 >= (1 - tol) ** 2, nq2 <= (1 + tol) ** 2)
+    # |q0| / |q| >= cos(angle/2), squared to avoid the square root (q and -q are the same attitude).
+    cos_half = float(np.cos(limits.attitude_angle_rad / 2))
+    angle_ok = q[0] * q[0] >= cos_half**2 * nq2
+    range_ok = _all(
+        [
+            _bounded(p, limits.position_m),
+            q_norm_ok,
+            angle_ok,
+            _bounded(w[0:3], limits.force_N),
+            _bounded(w[3:6], limits.torque_Nm),
+        ]
+    )
+    in_ok = ca.logic_and(finite_in, range_ok)
+    state_ok = _finite(s)
+    use = ca.logic_and(in_ok, state_ok)
+    q_norm = ca.sqrt(ca.if_else(use, nq2, 1))
+    p_use = ca.if_else(use, p, ca.DM.zeros(3))
+    q_use = ca.if_else(use, q / q_norm, ca.DM([1, 0, 0, 0]))
+    w_use = ca.if_else(use, w, ca.DM.zeros(6))
+    t_use = ca.if_else(finite_in, t, 0)
+    s_use = ca.if_else(state_ok, s, x0)
+
+    u, s_next, sig = step(s_use, p_use, q_use, w_use, t_use)
+    cfw = as_sx(actuation.currents_from_wrench)
+    i_raw = cfw(u)
+    out_ok = _all([_finite(u), _finite(i_raw), _finite(s_next), _finite(sig) if m else ca.SX(1)])
+    good = ca.logic_and(use, out_ok)
+    i_max = ca.DM(actuation.current_limits)
+    i_clip = ca.fmin(ca.fmax(i_raw, -i_max), i_max)
+    clipped = ca.logic_not(_all([ca.fabs(i_raw[j]) <= actuation.current_limits[j] for j in range(6)]))
+    fault = (
+        FAULT_BITS["nonfinite_input"] * ca.logic_not(finite_in)
+        + FAULT_BITS["range_input"] * ca.logic_and(finite_in, ca.logic_not(range_ok))
+        + FAULT_BITS["nonfinite_output"] * ca.logic_and(use, ca.logic_not(out_ok))
+        + FAULT_BITS["state"] * ca.logic_not(state_ok)
+    )
+    held = ca.if_else(state_ok, s, x0)
+    return ca.Function(
+        name,
+        [s, p, q, w, t],
+        [
+            ca.if_else(good, u, ca.DM.zeros(6)),
+            ca.if_else(good, i_clip, ca.DM.zeros(6)),
+            ca.if_else(good, s_next, held),
+            ca.if_else(good, sig, ca.DM.zeros(m)) if m else ca.SX(0, 1),
+            fault,
+            ca.logic_and(good, clipped),
+        ],
+        list(STEP_INPUTS),
+        list(STEP_OUTPUTS),
+    )
+
+
+def guarded_controller_model(controller: ControllerModel, step: ca.Function) -> ControllerModel:
+    """The guarded step (:func:`guarded_step`) as a :class:`ControllerModel` for the simulator.
+
+    Its signals are the controller's, then ``currents`` (6), ``fault`` (1) and ``saturated`` (1).
+    """
+    s, p, q, w, t = (ca.SX.sym(n, step.size1_in(i)) for i, n in enumerate(STEP_INPUTS))
+    u, i, x, sig, fault, sat = step(s, p, q, w, t)
+    fname = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9]", "_", controller.name)).strip("_") or "controller"
+    f = ca.Function(
+        f"{fname}_guarded",
+        [s, p, q, w, t],
+        [u, x, ca.vertcat(sig, i, fault, sat)],
+        list(STEP_INPUTS),
+        ["wrench", "state_next", "signals"],
+    )
+    names = (*controller.signal_names, ("currents", 6), ("fault", 1), ("saturated", 1))
+    return ControllerModel.create(f"{controller.name}_guarded", f, controller.initial_state, names)
+
+
+def rls_update(forgetting: float, rows: int = 6, name: str = "maglev_rls") -> ca.Function:
+    """One recursive-least-squares update in square-root (array) form.
+
+    ``(theta[10], covariance_sqrt[10x10], A[rows x 10], y[rows]) -> (theta_next, covariance_sqrt_next)``.
+    ``theta`` is SI (kg, kg m, kg m^2 as in :attr:`workbench.model.rigid_body.FlotorParams.theta`);
+    ``covariance_sqrt`` is a square root ``F`` (any square matrix with ``F F^T = P``) of the covariance
+    ``P`` of the *scaled* parameters (kg, kg L, kg L^2 with :data:`workbench.identification.TORQUE_LENGTH_M`)
+    that :class:`workbench.identification.RecursiveLeastSquares` stores; start from
+    :func:`rls_initial_sqrt`. ``A`` and ``y`` are one block of weighted regressor rows and wrench, SI.
+
+    In exact arithmetic this is the class's update (``S = lam I + A P A^T``, ``K = P A^T S^-1``, ``theta +=
+    K (y - A theta)``, ``P = (P - K A P) / lam``). It is computed without forming ``P`` or ``S``
+    (the array algorithm of Sayed and Kailath, 1994): Givens rotations from the right reduce the pre-array
+    to a lower block-triangular post-array::
+
+        [ sqrt(lam) I   A F ]  Theta  =  [ X  0 ]      X X^T = S,   G = P A^T X^-T,
+        [     0          F  ]            [ G  Y ]      Y Y^T = P - P A^T S^-1 A P,
+
+    so ``K = G X^-1`` (one forward substitution with the triangular ``X``) and ``F_next = Y / sqrt(lam)``.
+    Rotations are orthogonal, so rounding errors are not amplified by the conditioning of ``S`` (the
+    covariance form is: with the 1e6 prior, ``S = lam I + A P A^T`` cancels catastrophically in single
+    precision). No comparison or sign choice occurs: the pivot ``X_ii >= sqrt(lam)`` is positive, so every
+    rotation is well defined and the same operations run for every input. In single precision start from
+    the prior :data:`RLS_SINGLE_PRIOR` (the diffuse 1e6 prior of the class is too wide for the first
+    update, see there); the double-precision update reproduces the class with any prior.
+
+    The result is an MX function calling small SX functions (pre-array, one rotation per pivot row,
+    post-array): the generated C loops over calls instead of unrolling 60 rotations, which keeps it small
+    and quick to compile. Its expansion (``f.expand()``, used by the rounding-error bound) performs the
+    same operations in the same order.
+    """
+    from workbench.identification.regressor import PARAM_SCALE  # the class's scaling, not a copy of it
+
+    if not 0 < forgetting <= 1:
+        raise ValueError(f"rls_update: forgetting factor must lie in (0, 1], got {forgetting!r}")
+    if rows < 1:
+        raise ValueError(f"rls_update: rows must be >= 1, got {rows!r}")
+    n = 10
+    N = rows + n
+    root = float(np.sqrt(forgetting))
+    scale = ca.DM(PARAM_SCALE)
+    # Pre-array columns rows..rows+n-1 ([A F; F]) and the residual, in scaled parameters.
+    th_s, F_s, A_s, y_s = (
+        ca.SX.sym("theta", n),
+        ca.SX.sym("F", n, n),
+        ca.SX.sym("A", rows, n),
+        ca.SX.sym("y", rows),
+    )
+    As = A_s @ ca.diag(scale)
+    pre = ca.Function(
+        f"{name}_pre",
+        [th_s, F_s, A_s, y_s],
+        [ca.vertcat(As @ F_s, F_s), y_s - As @ (th_s / scale)],
+        ["theta", "F", "A", "y"],
+        ["columns", "residual"],
+    )
+    # Rotation of columns (ci, cj) zeroing cj[i] against the pivot ci[i] > 0. Entries above i are zero in
+    # both columns (they stay zero: c 0 + s 0 = 0).
+    rot = []
+    for i in range(rows):
+        ci, cj = ca.SX.sym("ci", N), ca.SX.sym("cj", N)
+        rho = ca.sqrt(ci[i] * ci[i] + cj[i] * cj[i])
+        c, s = ci[i] / rho, cj[i] / rho
+        ni = ca.vertcat(ci[:i], rho, c * ci[i + 1 :] + s * cj[i + 1 :])
+        nj = ca.vertcat(cj[:i], 0, c * cj[i + 1 :] - s * ci[i + 1 :])
+        rot.append(ca.Function(f"{name}_rot{i}", [ci, cj], [ni, nj], ["ci", "cj"], ["ci_next", "cj_next"]))
+    # Post-array: K = G X^-1 by forward substitution, theta update, F_next.
+    C = ca.SX.sym("post", N, N)
+    e = ca.SX.sym("residual", rows)
+    th2 = ca.SX.sym("theta", n)
+    z: list[Any] = []
+    for i in range(rows):  # X z = e, X = C[0:rows, 0:rows] lower triangular
+        z.append((e[i] - sum((C[i, k] * z[k] for k in range(i)), ca.SX(0))) / C[i, i])
+    th_next = (th2 / scale + C[rows:, 0:rows] @ ca.vertcat(*z)) * scale
+    post = ca.Function(
+        f"{name}_post",
+        [C, e, th2],
+        [th_next, C[rows:, rows:] / root],
+        ["post", "residual", "theta"],
+        ["theta_next", "F_next"],
+    )
+
+    theta = ca.MX.sym("theta", n)
+    F = ca.MX.sym("covariance_sqrt", n, n)
+    A = ca.MX.sym("A", rows, n)
+    y = ca.MX.sym("y", rows)
+    right, res = pre(theta, F, A, y)
+    cols = [ca.MX(ca.DM([root if k == j else 0.0 for k in range(N)])) for j in range(rows)]
+    cols += [right[:, j] for j in range(n)]
+    for i in range(rows):
+        for j in range(rows, N):
+            cols[i], cols[j] = rot[i](cols[i], cols[j])
+    th_next_mx, F_next = post(ca.horzcat(*cols), res, theta)
+    return ca.Function(
+        name,
+        [theta, F, A, y],
+        [th_next_mx, F_next],
+        ["theta", "covariance_sqrt", "A", "y"],
+        ["theta_next", "covariance_sqrt_next"],
+    )
+
+
+#: Prior covariance ``p0`` (``P = p0 I``, scaled parameters) for the RLS in single precision. The class's
+#: diffuse 1e6 prior leaves the *first* update without a finite single-precision error bound on about 1.6 %
+#: of random regressor blocks (``X`` spans 1e5 in magnitude and its smallest pivot drowns in the rounding
+#: of the largest entries); with ``p0 <= 1e3`` none of 20,000 lacks one, and with 1e2 the bound is below
+#: 1 % of the parameters. 1e2 (prior standard deviation 10 in kg, kg L, kg L^2, far above any parameter of
+#: the flotor, whose scaled values are below 1) is still uninformative after a few samples.
+RLS_SINGLE_PRIOR = 1e2
+
+
+def rls_initial_sqrt(initial_covariance: float = 1e6) -> np.ndarray:
+    """The square root ``sqrt(p0) I`` of the prior ``P = p0 I`` of :class:`RecursiveLeastSquares` (10x10)."""
+    if not (np.isfinite(initial_covariance) and initial_covariance > 0):
+        raise ValueError(f"rls_initial_sqrt: initial_covariance must be > 0, got {initial_covariance!r}")
+    return np.eye(10) * float(np.sqrt(initial_covariance))
+
+
+def _renamed(f: ca.Function, name: str, cse: bool = False) -> ca.Function:
+    """``f`` as an SX function called ``name`` (the C symbol), same inputs and outputs.
+
+    ``cse``: merge repeated subexpressions (CasADi's common-subexpression elimination, CasADi >= 3.6).
+    Only operations with the same operands are merged, so every output is the same floating-point
+    number as before, computed once; e.g. the observer's CF4 stages at the same time share the rotation
+    and inertia of the interpolated attitude.
+    """
+    g = as_sx(f)
+    ins = g.sx_in()
+    outs: Any = g(*ins)
+    outs = list(outs) if isinstance(outs, list | tuple) else [outs]
+    opts = {"cse": True} if cse else {}
+    return ca.Function(name, ins, outs, g.name_in(), g.name_out(), opts)
+
+
+@dataclass(frozen=True)
+class GeneratedModels:
+    """The three functions that are generated, and what they were built from."""
+
+    step: ca.Function
+    observer: ca.Function
+    rls: ca.Function
+    controller: ControllerModel
+    actuation: ActuationModel
+    rate_hz: float
+    estimator: Any = None
+
+    @property
+    def functions(self) -> tuple[ca.Function, ...]:
+        """In :data:`~workbench.codegen.configuration.FUNCTION_NAMES` order."""
+        return (self.step, self.observer, self.rls)
+
+    def model_hash(self, precision: str, options: dict[str, Any]) -> str:
+        """SHA-256 of everything the output depends on: the functions, options, templates and versions."""
+        h = hashlib.sha256()
+        for f in self.functions:
+            h.update(f.serialize().encode())
+        h.update(json.dumps({"precision": precision, "options": options, "rate_hz": self.rate_hz}).encode())
+        h.update(f"casadi {CASADI_VERSION} generator {GENERATOR_VERSION}".encode())
+        for name in TEMPLATE_FILES:
+            h.update(template_text(name).encode())
+        h.update(json.dumps([list(x) for x in self.controller.signal_names]).encode())
+        h.update(np.asarray(self.controller.initial_state, dtype=float).tobytes())
+        return h.hexdigest()
+
+
+def build_models(cfg: CodegenConfig) -> GeneratedModels:
+    """Build the generated functions from a configuration.
+
+    The step is whatever the scenario's controller composes (e.g. the RCC law with its in-step observers),
+    behind :func:`guarded_step`. With ``cfg.cse`` each function is passed through CasADi's
+    common-subexpression elimination (:func:`_renamed`), which leaves every output bit-identical.
+    """
+    from workbench.estimation.observers import EstimatorModel, build_estimator_update, load_observer_config
+    from workbench.model.rigid_body import load_flotor
+    from workbench.simulation.scenario import load_scenario
+
+    scn = load_scenario(cfg.scenario)
+    act = load_actuation(cfg.actuation)
+    ctrl = scn.controller
+    step = _renamed(guarded_step(ctrl, act, cfg.guard), "maglev_step", cse=cfg.cse)
+    est = EstimatorModel(load_flotor(cfg.observer_flotor), load_observer_config(cfg.observer_config))
+    observer = _renamed(build_estimator_update(est), "maglev_observer", cse=cfg.cse)
+    rls = rls_update(cfg.forgetting, cfg.rls_rows)  # MX calling SX rotations (see rls_update)
+    return GeneratedModels(step, observer, rls, ctrl, act, scn.rate_hz, est)

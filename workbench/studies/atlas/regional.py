@@ -1,0 +1,255 @@
+"""Regional results of the torque atlas: sets proved to lie in the region of attraction of the equilibrium.
+
+* the closed-form Lyapunov function ``V_a = 1/2 |m - sigma n|^2 + 1/2 |m - e s|^2``
+  (:func:`analytic_lyapunov_matrix`), whose derivative is exactly ``-r |m - sigma n|^2 - (e0 s - r)
+  |m - e s|^2``, and its analytic region ``V_a < (sqrt(1-r^2) - sigma)^2 / 4`` for ``r < 1``
+  (:func:`analytic_roa_level`);
+* the analytic capture sets ``{|m| <= R, |m - e s| <= delta}`` (:func:`capture_sets`);
+* SOS regions of attraction of a quadratic candidate on the unit sphere and hemisphere, validated in exact
+  arithmetic by :mod:`workbench.lyapunov` (:func:`sos_region_of_attraction`), searched below the sampled
+  upper bound :func:`sampled_level_bound`.
+
+Coordinates are scaled (``m = mu / kv``) and shifted to the equilibrium: ``z = (m - sigma n, e - sigma n)``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+
+import casadi as ca
+import numpy as np
+
+from workbench.core.tolerances import LYAPUNOV_EPSILON
+from workbench.lyapunov import LinPoly, Polynomial, SOSProgram, monomials_up_to, polynomial_from_sx, validate
+from workbench.lyapunov.level_search import largest_certified_level
+from workbench.studies.atlas.numbers import TORQUE_AXIS
+
+__all__ = [
+    "SOSRegion",
+    "analytic_lyapunov_matrix",
+    "analytic_roa_level",
+    "capture_sets",
+    "sampled_level_bound",
+    "sos_region_of_attraction",
+]
+
+
+def _shifted_polynomial_system(r: float, sigma: float) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Hemisphere system in coordinates shifted to the equilibrium: ``(x, f, h, g, z)``.
+
+    ``h = 0`` is the unit sphere written without its constant term (``c^2 + sigma^2 - 1`` is not exactly 0 in
+    floats; the certificate is for the sphere ``|q|^2 = c^2 + sigma^2`` with the float ``c``, ``sigma`` taken
+    exactly, which the polynomial field leaves invariant), ``g = e0 >= 0`` the hemisphere, ``z = (dm, de)``.
+    """
+    x = ca.SX.sym("x", 7)
+    c = math.sqrt(1 - sigma**2)
+    n = ca.DM(TORQUE_AXIS)
+    m = sigma * n + x[0:3]
+    e0 = c + x[3]
+    e = sigma * n + x[4:7]
+    u = m - e
+    f = ca.vertcat(r * (sigma * n - e), -ca.dot(e, u), e0 * u + ca.cross(e, u))
+    h = 2 * c * x[3] + x[3] ** 2 + 2 * sigma * x[6] + ca.sumsqr(x[4:7])
+    z = ca.vertcat(x[0:3], x[4:7])
+    return x, f, h, e0, z
+
+
+def analytic_lyapunov_matrix() -> np.ndarray:
+    """``V_a = 1/2 |dm|^2 + 1/2 |dm - de|^2`` as ``z^T Q z`` with ``z = (dm, de)``."""
+    i3 = np.eye(3)
+    return np.block([[i3, -0.5 * i3], [-0.5 * i3, 0.5 * i3]])
+
+
+def analytic_roa_level(r: float, sigma: float) -> float | None:
+    """Largest level of ``V_a`` inside ``{e0 > r}``: ``(sqrt(1 - r^2) - sigma)^2 / 4`` (None if empty)."""
+    if r >= 1:
+        return None
+    eps1 = math.sqrt(1 - r * r)
+    return (eps1 - sigma) ** 2 / 4 if eps1 > sigma else None
+
+
+def capture_sets(r: float, sigma: float) -> list[tuple[float, float]]:
+    """Analytic capture sets ``T = {|m| <= R, |m - e s| <= delta}`` proved to lie in the region of attraction.
+
+    ``T`` is forward invariant when ``R > sigma + delta`` (``|m|`` decreases on ``|m| = R``) and
+    ``sqrt(1 - (R+delta)^2) > r (1 + (sigma + R)/delta)`` (``|u|`` decreases on ``|u| = delta``), and on ``T``
+    ``V_a' = -r|dm|^2 - (e0 - r)|u|^2 <= 0`` with equality only at the equilibrium (LaSalle). Returns the
+    valid
+    ``(R, delta)`` pairs of a fixed search grid (with a 1 % margin on each inequality).
+    """
+    out: list[tuple[float, float]] = []
+    for R in (0.5, 0.6, 0.7, 0.8, 0.85, 0.9, 0.95, 0.97, 0.99, 0.995, 0.998):
+        best: tuple[float, float] | None = None
+        for delta in (0.3, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001):
+            if R + delta >= 1 or R <= 1.01 * (sigma + delta):
+                continue
+            if math.sqrt(1 - (R + delta) ** 2) > 1.01 * r * (1 + (sigma + R) / delta):
+                best = (R, delta)
+                break
+        if best is not None:
+            out.append(best)
+    return out
+
+
+@dataclass(frozen=True)
+class SOSRegion:
+    """A validated (or not) SOS region of attraction ``{z^T P z <= rho}`` (scaled coordinates).
+
+    Attributes
+    ----------
+    candidate : str
+        ``"lmi"`` or ``"analytic"``.
+    P : numpy.ndarray
+    rho : float
+        Largest validated level (0 if none).
+    validated : bool
+    ball_radius : float
+        Radius of the largest ball about the equilibrium (in ``(m, e)``) inside the region.
+    inside_hemisphere : bool
+        The region's ``e``-projection lies in ``|e| < 1``, so it never meets ``e0 = 0``.
+    n_solves : int
+    solve_time_s : float
+    rho_tried : tuple of (float, bool)
+    """
+
+    candidate: str
+    P: np.ndarray
+    rho: float
+    validated: bool
+    ball_radius: float
+    inside_hemisphere: bool
+    n_solves: int
+    solve_time_s: float
+    rho_tried: tuple[tuple[float, bool], ...] = ()
+
+
+def _max_e_norm(P: np.ndarray, rho: float, sigma: float) -> float:
+    """Upper bound on ``|e|`` over ``{z^T P z <= rho}``: ``sigma + sqrt(rho lambda_max((P^-1)_ee))``."""
+    Pinv = np.linalg.inv(P)
+    return sigma + math.sqrt(rho * float(np.linalg.eigvalsh(Pinv[3:6, 3:6])[-1])) * (1 + 1e-9)
+
+
+def sos_region_of_attraction(
+    r: float,
+    sigma: float,
+    P: np.ndarray,
+    candidate: str,
+    levels: Sequence[float] | None = None,
+    rho_hi: float | None = None,
+    steps: int = 4,
+) -> SOSRegion:
+    """SOS region of attraction of ``V = z^T P z`` on the unit sphere and hemisphere, validated by the engine.
+
+    For a fixed level ``rho`` the program is ``-V' - eps |z|^2 - s1 (rho - V) - s2 e0 - lam h`` SOS (``s1``,
+    ``s2`` SOS quadratic forms, ``lam`` free quadratic), which proves ``V' <= -eps |z|^2`` on
+    ``{V <= rho} cap S^3 cap {e0 >= 0}``; :func:`workbench.lyapunov.validate` re-checks it in exact
+    arithmetic.
+    The margin is ``eps = LYAPUNOV_EPSILON min(1, r)``. ``levels`` are tried in order (stop at the first
+    failure) or, if None, :func:`workbench.lyapunov.level_search.largest_certified_level` makes ``steps``
+    solves on ``(0, rho_hi]``: first ``rho_hi / 2``, then 0.6 of the way up the bracket after a success and
+    a third of the way after a failure. The level set is accepted only if it stays in ``|e| < 1``.
+    """
+    x, f, h, g, z = _shifted_polynomial_system(r, sigma)
+    V = ca.mtimes([z.T, ca.DM(P), z])
+    vdot = ca.mtimes(ca.gradient(V, x).T, f)
+    vp = polynomial_from_sx(V, x)
+    vdp = polynomial_from_sx(vdot, x)
+    hp = polynomial_from_sx(h, x)
+    gp = polynomial_from_sx(g, x)
+    # The decrease margin is scaled to the slow rate r (V' = -r|dm|^2 - ... for V_a): any eps > 0 proves
+    # strict decrease, and eps > r would make the heavily damped cells infeasible by construction.
+    marg = polynomial_from_sx(LYAPUNOV_EPSILON * min(1.0, r) * ca.sumsqr(z), x)
+    n = 7
+    tried: list[tuple[float, bool]] = []
+    t_solve = 0.0
+
+    def attempt(rho: float) -> bool:
+        nonlocal t_solve
+        prog = SOSProgram(n)
+        s1, _ = prog.new_sos_poly(monomials_up_to(n, 1, 1), "s1")
+        s2, _ = prog.new_sos_poly(monomials_up_to(n, 1, 1), "s2")
+        lam, _ = prog.new_free_poly(monomials_up_to(n, 2, 0), "lam")
+        expr = (
+            LinPoly.from_polynomial(-vdp - marg)
+            - s1.times(Polynomial.constant(n, Fraction(rho)) - vp)
+            - s2.times(gp)
+            - lam.times(hp)
+        )
+        prog.add_sos(expr, "roa")
+        prog.maximize_gram_margin(1.0)
+        t0 = time.perf_counter()
+        sol = prog.solve()
+        cert = validate(prog, sol, f"V' <= -eps|z|^2 on {{V <= {rho!r}}} cap S^3 cap {{e0 >= 0}}")
+        t_solve += time.perf_counter() - t0
+        ok = cert.proved and _max_e_norm(P, rho, sigma) < 1.0
+        tried.append((rho, bool(ok)))
+        return ok
+
+    best = 0.0
+    if levels is not None:
+        for rho in levels:
+            if attempt(rho):
+                best = max(best, rho)
+            else:
+                break
+    else:
+        # level search below the sampled upper bound: 1/2, then up (success) or down (failure)
+        best = largest_certified_level(
+            attempt,
+            hi=rho_hi if rho_hi is not None else 1.0,
+            try_hi=False,
+            steps=steps,
+            first=0.5,
+            after_success=0.6,
+            after_failure=1 / 3,
+        ).level
+    lmax = float(np.linalg.eigvalsh(P)[-1])
+    ball = math.sqrt(best / lmax) * (1 - 1e-12) if best > 0 else 0.0
+    return SOSRegion(
+        candidate,
+        P,
+        best,
+        best > 0,
+        ball,
+        best > 0 and _max_e_norm(P, best, sigma) < 1.0,
+        len(tried),
+        t_solve,
+        tuple(tried),
+    )
+
+
+def sampled_level_bound(r: float, sigma: float, P: np.ndarray, seed: int = 3, n: int = 40000) -> float:
+    """Smallest ``V = z^T P z`` at sampled hemisphere states with ``V' >= 0``: an upper bound on any level.
+
+    No sublevel set containing such a state can be certified, so the result bounds the level search of
+    :func:`sos_region_of_attraction` from above (1.0 when no sampled state has ``V' >= 0``).
+
+    Parameters
+    ----------
+    r, sigma : float
+        ``kp / kv^2`` and the torque fraction.
+    P : numpy.ndarray
+        ``(6, 6)`` candidate matrix in ``z = (m - sigma n, e - sigma n)``.
+    seed, n : int
+        Seed and number of the sampled states (``e0 >= 0``, ``m`` about ``sigma n``).
+    """
+    rng = np.random.default_rng(seed)
+    q = rng.standard_normal((4, n))
+    q /= np.linalg.norm(q, axis=0)
+    q *= np.where(q[0] < 0, -1.0, 1.0)
+    scale = rng.uniform(0, 1, n) ** 2
+    m = sigma * TORQUE_AXIS[:, None] + rng.standard_normal((3, n)) * scale
+    e0, e = q[0], q[1:4]
+    u = m - e
+    fm = r * (sigma * TORQUE_AXIS[:, None] - e)
+    fe = e0 * u + np.cross(e.T, u.T).T
+    zz = np.concatenate([m - sigma * TORQUE_AXIS[:, None], e - sigma * TORQUE_AXIS[:, None]])
+    dz = np.concatenate([fm, fe])
+    V = np.einsum("in,ij,jn->n", zz, P, zz)
+    Vd = 2 * np.einsum("in,ij,jn->n", zz, P, dz)
+    bad = (Vd >= 0) & (V > 1e-10)
+    return float(np.min(V[bad])) if np.any(bad) else 1.0

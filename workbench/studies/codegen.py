@@ -1,0 +1,300 @@
+"""Report section "Generated C for the 500 Hz loop" (the ``codegen`` stage of ``make report``).
+
+``workbench codegen CONFIG`` generates and builds the C (:mod:`workbench.cli.codegen`), then
+:func:`run_stage` checks and measures the generated code and writes ``OUT/section.json``:
+
+* software in the loop: ``maglev_step`` on 10,000 random inputs (half near a closed-loop trajectory, half
+  over the operating range), ``maglev_observer`` and ``maglev_rls`` likewise, in double (within
+  :data:`~workbench.core.tolerances.EXACT_REL` of the model) and single precision (within the derived
+  rounding-error bound, :mod:`workbench.codegen.rounding_error`), and the scenario's closed loop flown
+  by the C (:mod:`workbench.codegen.sil`, :mod:`workbench.codegen.closed_loop`);
+* speed: the C step (double, single; portable and tuned builds) against a CasADi call and a NumPy step
+  in the same run, and callgrind's instruction count (:func:`workbench.codegen.timing.measure_speed`);
+* sizes: C source per function and the Cortex-M4F build's text/data;
+* the long checks (sanitizers, valgrind, clang) as last recorded by ``make bench``
+  (:data:`CHECKS_RECORD`), with their date.
+
+With ``quick`` (``make report QUICK=1``): 1,000 inputs, a 0.2 s loop, portable builds only, no ARM build.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["CHECKS_RECORD", "CLAIM", "CLAIM_THESIS", "STEP_TARGET_US", "run_stage"]
+
+log = logging.getLogger(__name__)
+
+#: The thesis claim this stage measures (report claims table).
+CLAIM = "Control at 500 Hz within a 2 ms budget"
+CLAIM_THESIS = "500 Hz, 2 ms (Appendix D)"
+#: Issue #6 target for one full step on this machine, us.
+STEP_TARGET_US = 2.0
+#: Where ``make bench`` (:func:`workbench.bench.codegen.bench`) records the long checks that this stage
+#: reports (sanitizers, valgrind, clang, the Cortex-M4F build): ``build/codegen/checks.json`` of the
+#: directory the process started in.
+CHECKS_RECORD = Path.cwd() / "build" / "codegen" / "checks.json"
+
+
+def _sil(models: Any, cfg: Any, out: Path, man: dict[str, Any], quick: bool) -> dict[str, Any]:
+    """Software-in-the-loop figures in double and single precision (see the module docstring)."""
+    from workbench.codegen.build import build_library
+    from workbench.codegen.c_library import CLibrary
+    from workbench.codegen.closed_loop import run_closed_loop_c
+    from workbench.codegen.sil import (
+        double_error,
+        reference_outputs,
+        reference_trajectory,
+        sil_observer_inputs,
+        sil_rls_inputs,
+        sil_step_inputs,
+        single_check,
+        to_single,
+    )
+    from workbench.model.rigid_body import load_flotor
+    from workbench.simulation.scenario import load_scenario
+
+    n = 1000 if quick else 10_000
+    scn = replace(load_scenario(cfg.scenario), duration_s=0.2 if quick else 1.0)
+    tr = reference_trajectory(models, scn)
+    rng = np.random.default_rng(20240606)
+    inputs = {
+        "maglev_step": sil_step_inputs(models, tr, n, rng),
+        "maglev_observer": sil_observer_inputs(models, tr, n, rng),
+        "maglev_rls": sil_rls_inputs(models, load_flotor(cfg.observer_flotor).theta, n, rng),
+    }
+    funcs = {f.name(): f for f in models.functions}
+    libs = {p: CLibrary(build_library(out, "shared", p, cc="gcc"), man, p) for p in ("double", "single")}
+    rows: list[dict[str, Any]] = []
+    for name, ins in inputs.items():
+        f = funcs[name]
+        err = double_error(libs["double"].function(name).batch(ins), reference_outputs(f, ins))
+        rows.append({"function": name, "precision": "double", "samples": n, "error": err})
+        s_ins = to_single(ins)
+        chk = single_check(f, libs["single"].function(name).batch(s_ins), s_ins)
+        rows.append({"function": name, "precision": "single", "samples": n, "check": chk})
+    loops = {p: run_closed_loop_c(scn, libs[p].controller()) for p in ("double", "single")}
+    loop = {
+        p: {
+            "position_error_m": float(np.abs(r["position"] - tr["position"]).max()),
+            "wrench_error_rel": float(
+                np.abs(r["wrench_command"] - tr["wrench_command"]).max()
+                / max(np.abs(tr["wrench_command"]).max(), 1e-300)
+            ),
+            "faults": int(r["fault"].sum()),
+        }
+        for p, r in loops.items()
+    }
+    return {"rows": rows, "loop": loop, "duration_s": scn.duration_s, "n": n}
+
+
+def _checks_record(man: dict[str, Any]) -> tuple[dict[str, Any] | None, str]:
+    """The long checks last recorded by ``make bench`` (:data:`CHECKS_RECORD`) and a note naming their run."""
+    if not CHECKS_RECORD.is_file():
+        return None, f"no record yet ({CHECKS_RECORD} is written by make bench)"
+    try:
+        rec = json.loads(CHECKS_RECORD.read_text())
+    except json.JSONDecodeError as exc:
+        return None, f"{CHECKS_RECORD} is unreadable ({exc})"
+    same = rec.get("model_hash") == man["model_hash"]
+    note = f"{rec.get('command', '?')}, {rec.get('date', '?')}" + (
+        "" if same else f"; for an earlier model (hash {str(rec.get('model_hash', ''))[:12]}), not this one"
+    )
+    return rec, note
+
+
+def run_stage(cfg: Any, models: Any, out: Path, man: dict[str, Any], quick: bool, command: str) -> Path:
+    """Check and measure the generated code in ``out``; write ``out/section.json``; return its path.
+
+    Parameters
+    ----------
+    cfg : CodegenConfig
+        The configuration the code was generated from (:func:`workbench.codegen.load_codegen_config`).
+    models : GeneratedModels
+        Its models (:func:`workbench.codegen.build_models`).
+    out : Path
+        The directory :func:`workbench.codegen.generate` wrote; builds go below it.
+    man : dict
+        The manifest :func:`workbench.codegen.generate` returned.
+    quick : bool
+        Coarse checks (1,000 inputs, a 0.2 s loop, portable builds only, no ARM build).
+    command : str
+        The command line recorded in the section.
+    """
+    from workbench.codegen.build import arm_size
+    from workbench.codegen.timing import measure_speed
+    from workbench.core.tolerances import EXACT_REL
+    from workbench.report.section import Block, Claim, Section, input_hashes, write_section
+
+    t0 = time.perf_counter()
+    sil = _sil(models, cfg, out, man, quick)
+    t_sil = time.perf_counter() - t0
+    speed = measure_speed(models, cfg, out, quick=quick)
+    arm: dict[str, Any] | None = None
+    if not quick and shutil.which("arm-none-eabi-gcc"):
+        arm = arm_size(out)
+    rec, rec_note = _checks_record(man)
+    if arm is None and rec is not None and isinstance(rec["checks"].get("Cortex-M4F"), dict):
+        arm = {**rec["checks"]["Cortex-M4F"], "from_record": True}
+
+    ctrl = models.controller
+    sig = ", ".join(f"{n} ({k})" for n, k in ctrl.signal_names)
+    intro = (
+        f"Configuration {cfg.source.name}: controller {ctrl.name} at {models.rate_hz:g} Hz, state of "
+        f"{ctrl.n_state} numbers. One call of maglev_step takes the measured position and attitude and the "
+        "wrench applied over the last interval and returns the commanded wrench, the six coil currents "
+        f"(clipped to their limits), the next state, fault bits and the signals {sig}. maglev_observer is "
+        "the force/torque estimator alone; maglev_rls one recursive-least-squares update in square-root "
+        "form (it carries a square root of the covariance: the covariance form has no finite single-"
+        "precision error bound on some samples with the 1e6 prior, because S = lam I + A P A^T cancels). "
+        "The functions are CasADi SX (RLS: MX calling SX rotations) after common-subexpression "
+        "elimination, generated as C99 with caller-provided work memory, no allocation and no mutable "
+        "global state; the C API is mlv_init/mlv_step/mlv_reset (maglev_controller.h)."
+    )
+    funcs = man["functions"]
+    size_rows = []
+    for name, f in funcs.items():
+        arm_text = arm["objects"].get(f"{name}.o", "") if arm and "objects" in arm else ""
+        size_rows.append((name, f["n_instructions"], f["c_bytes"], arm_text, f["sz_w"]))
+    size_cols = ("function", "operations", "C source bytes", "Cortex-M4F text bytes", "work reals")
+    arm_text = (
+        "Cortex-M4F (arm-none-eabi-gcc -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 -mfloat-abi=hard -O2, single "
+        "precision, -Wdouble-promotion -Werror): "
+        + (
+            f"text {arm['text']} B, data {arm['data']} B, bss {arm['bss']} B, largest stack frame "
+            f"{arm['max_stack_frame']} B" + (f" (from {rec_note})" if arm.get("from_record") else "")
+            if arm
+            else "not built (quick run, or arm-none-eabi-gcc missing)"
+        )
+        + "."
+    )
+    sil_rows = []
+    ok_all = True
+    for r in sil["rows"]:
+        if r["precision"] == "double":
+            ok = r["error"] <= EXACT_REL
+            sil_rows.append(
+                (
+                    r["function"],
+                    "double",
+                    r["samples"],
+                    f"{r['error']:.2e} (relative)",
+                    f"{EXACT_REL:g}",
+                    "yes" if ok else "NO",
+                )
+            )
+        else:
+            c = r["check"]
+            ok = c.n_unbounded == 0 and c.worst_ratio <= 1
+            sil_rows.append(
+                (
+                    r["function"],
+                    "single",
+                    r["samples"],
+                    f"max |error| {c.max_error:.2e}; {c.worst_ratio:.3f} x bound",
+                    f"derived bound; {c.n_unbounded} unbounded, {c.n_ambiguous} ambiguous samples",
+                    "yes" if ok else "NO",
+                )
+            )
+        ok_all &= ok
+    loop = sil["loop"]
+    ld, ls = loop["double"], loop["single"]
+    loop_text = (
+        f"Closed loop ({sil['duration_s']:g} s of {Path(cfg.scenario).name}) flown by the C step: double "
+        f"position error {ld['position_error_m']:.2e} m, wrench {ld['wrench_error_rel']:.2e} relative; "
+        f"single {ls['position_error_m']:.2e} m, {ls['wrench_error_rel']:.2e} relative; faults "
+        f"{ld['faults']} / {ls['faults']}."
+    )
+    d = speed["c"]["double"]["min_us"]
+    speed_rows = []
+    for b, t in speed["c"].items():
+        speed_rows.append(
+            (
+                b,
+                speed["flags"][b],
+                f"{t['min_us']:.3f}",
+                f"{t['mean_us']:.3f}",
+                f"{speed['callgrind'].get(b, float('nan')):.0f}",
+                f"{speed['casadi_us'] / t['min_us']:.0f}",
+                f"{speed['numpy_us'] / t['min_us']:.0f}",
+            )
+        )
+    speed_text = (
+        "One full step, all measured in this run: CasADi Function call from Python "
+        f"{speed['casadi_us']:.1f} us, "
+        f"NumPy step ({speed['numpy_kind']}) {speed['numpy_us']:.0f} us. C times are the fastest chunk of "
+        "100 steps (the machine's own speed; the mean over all steps includes the time other processes held "
+        "the core on this shared machine). Instructions: valgrind --tool=callgrind inside mlv_step. "
+        f"Issue #6 target: at most {STEP_TARGET_US:g} us per step."
+    )
+    best = min(t["min_us"] for t in speed["c"].values())
+    met = d <= STEP_TARGET_US
+    if rec is not None:
+        check_rows = tuple((k, v if isinstance(v, str) else json.dumps(v)) for k, v in rec["checks"].items())
+        check_text = f"Long checks as last recorded ({rec_note})."
+    else:
+        check_rows = ()
+        check_text = f"Long checks (sanitizers, valgrind, clang, ARM): {rec_note}."
+    measured = (
+        f"full step (RCC + observers + coil map) {d:.2f} us in C double (gcc -O2), {best:.2f} us tuned: "
+        f"{100 * d / 2000:.3f} % of the 2 ms period ({2000 / d:.0f}x inside); issue target "
+        f"{STEP_TARGET_US:g} us {'met' if met else 'not met'} by the portable build"
+    )
+    claim = Claim(
+        CLAIM,
+        CLAIM_THESIS,
+        measured,
+        "confirmed" if d < 2000 and ok_all else "refuted",
+        "" if ok_all else "a SIL comparison failed: the timing is of code that does not match the model",
+    )
+    blocks = (
+        Block("text", intro),
+        Block("table", "Generated code", size_cols, tuple(size_rows)),
+        Block("text", arm_text),
+        Block(
+            "table",
+            "Software in the loop against the symbolic model",
+            ("function", "precision", "samples", "error", "criterion", "within"),
+            tuple(sil_rows),
+        ),
+        Block("text", loop_text),
+        Block(
+            "table",
+            "Speed of one step",
+            (
+                "build",
+                "flags",
+                "us/step",
+                "us/step mean under load",
+                "instructions",
+                "CasADi / C",
+                "NumPy / C",
+            ),
+            tuple(speed_rows),
+        ),
+        Block("text", speed_text),
+        Block("text", check_text),
+        *((Block("table", "Long checks", ("check", "result"), check_rows),) if check_rows else ()),
+    )
+    inputs = input_hashes([cfg.source, cfg.scenario])
+    log.info("codegen stage: SIL %.1f s, total %.1f s", t_sil, time.perf_counter() - t0)
+    return write_section(
+        out,
+        Section(
+            "codegen",
+            "Generated C for the 500 Hz loop (Appendix D)",
+            command,
+            inputs,
+            blocks,
+            (claim,),
+            quick,
+        ),
+    )
