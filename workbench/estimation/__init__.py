@@ -46,13 +46,16 @@ from workbench.estimation.error_systems import (
     torque_error_system_3d,
     torque_error_system_3d_hemisphere,
 )
+from workbench.estimation.observer_config import (
+    EstimatorConfig,
+    EstimatorModel,
+    ObserverGains,
+    load_observer_config,
+)
 from workbench.estimation.observers import (
     FLAG_NAMES,
     FORCE_STATE,
     TORQUE_STATE,
-    EstimatorConfig,
-    EstimatorModel,
-    ObserverGains,
     build_estimator_update,
     build_force_update,
     build_torque_update,
@@ -62,7 +65,6 @@ from workbench.estimation.observers import (
     force_discretisation,
     force_observer_ode,
     initial_state,
-    load_observer_config,
     log_inputs,
     model_key,
     run_estimator,

@@ -1,5 +1,7 @@
 """Force and torque estimators (thesis Chapter 3): symbolic models, 500 Hz discrete updates, offline runner.
 
+Their gains and options are read by :mod:`workbench.estimation.observer_config` (re-exported here).
+
 Linear force estimator (3.22), per axis, on the centre-of-mass position ``p_c = p + R(q) c`` (inertial)::
 
     x_hat' = v_hat + (kv/m) x_err,   v_hat' = (f_applied + m g)/m + (kp/m) x_err,   f_est = kp x_err
@@ -47,19 +49,22 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from workbench.core.model_files import ModelFileError, get_float, get_int, get_str, read_toml, require_keys
 from workbench.core.tolerances import ATTITUDE_NORM_MAX, ATTITUDE_NORM_MIN
-from workbench.core.units import GRAVITY
+from workbench.estimation.observer_config import (
+    SIGN_MODES,
+    EstimatorConfig,
+    EstimatorModel,
+    ObserverGains,
+    load_observer_config,
+)
 from workbench.model.quaternion import quat_conjugate, quat_exp, quat_log, quat_multiply, rotation_matrix
-from workbench.model.rigid_body import FlotorParams, inv3
+from workbench.model.rigid_body import inv3
 
 __all__ = [
     "FLAG_NAMES",
@@ -99,9 +104,6 @@ FLAG_NAMES = ("fault", "saturation", "sign", "sign_switch")
 #: Magnitudes above this are treated as non-finite input (a comparison is false for NaN).
 _FINITE_LIMIT = 1e300
 
-SIGN_MODES = ("memoryless", "hysteresis")
-MEASUREMENT_HOLDS = ("foh", "zoh")
-
 
 def _size(layout: tuple[tuple[str, int], ...]) -> int:
     return sum(n for _, n in layout)
@@ -115,195 +117,6 @@ def unpack_state(x: Any, layout: tuple[tuple[str, int], ...]) -> dict[str, Any]:
         out[name] = x[i : i + n]
         i += n
     return out
-
-
-# ------------------------------------------------------------------------------------------ configuration
-
-
-@dataclass(frozen=True)
-class ObserverGains:
-    """Observer gains (Section 3.5): position ``kp_force`` N/m, ``kv_force`` N s/m; attitude ``kp_torque``
-    N m,
-    ``kv_torque`` N m s. Build with :meth:`create`, which rejects non-positive or non-finite gains."""
-
-    kp_force: float
-    kv_force: float
-    kp_torque: float
-    kv_torque: float
-
-    @classmethod
-    def create(
-        cls,
-        kp_force: float,
-        kv_force: float,
-        kp_torque: float,
-        kv_torque: float,
-        source: str = "ObserverGains",
-    ) -> ObserverGains:
-        vals = {"kp_force": kp_force, "kv_force": kv_force, "kp_torque": kp_torque, "kv_torque": kv_torque}
-        for name, v in vals.items():
-            if isinstance(v, bool) or not isinstance(v, int | float) or not np.isfinite(v) or v <= 0:
-                raise ValueError(f"{source}: gain {name} must be a finite number > 0, got {v!r}")
-        return cls(float(kp_force), float(kv_force), float(kp_torque), float(kv_torque))
-
-
-@dataclass(frozen=True)
-class EstimatorConfig:
-    """Everything about the estimators except the body model.
-
-    Attributes
-    ----------
-    gains : ObserverGains
-        The force/torque estimator (first observer).
-    second_gains : ObserverGains
-        The input-corrected second observer (Section 5.2).
-    sign_mode : {"memoryless", "hysteresis"}
-    hysteresis : float
-        Half-width ``delta`` of the e0 band inside which the previous sign is kept (dimensionless).
-    saturation_fraction : float
-        ``|e|`` at and above which the torque estimate is flagged as saturated (``|J tau| >= frac kp/2``).
-    substeps : int
-        CF4 substeps per sample for the attitude observer.
-    rate_hz : float
-        Sample rate, Hz.
-    gravity_m_s2 : float
-        Gravity magnitude along inertial -z known to the observer, m/s^2.
-    measurement_hold : {"foh", "zoh"}
-        How the measurement is taken between samples when propagating the observer: linearly interpolated
-        (``"foh"``, default) or held (``"zoh"``). Holding it delays the measurement by half a sample on
-        average and biases the estimates by about ``kp v dt / 2`` (force) under motion.
-    """
-
-    gains: ObserverGains
-    second_gains: ObserverGains
-    sign_mode: str = "memoryless"
-    hysteresis: float = 0.05
-    saturation_fraction: float = 0.95
-    substeps: int = 2
-    rate_hz: float = 500.0
-    gravity_m_s2: float = GRAVITY
-    measurement_hold: str = "foh"
-
-    def __post_init__(self) -> None:
-        if self.sign_mode not in SIGN_MODES:
-            raise ValueError(
-                f"EstimatorConfig: sign_mode must be one of {SIGN_MODES}, got {self.sign_mode!r}"
-            )
-        if self.measurement_hold not in MEASUREMENT_HOLDS:
-            raise ValueError(
-                f"EstimatorConfig: measurement_hold must be one of {MEASUREMENT_HOLDS}, "
-                f"got {self.measurement_hold!r}"
-            )
-        if not 0 <= self.hysteresis < 1:
-            raise ValueError(f"EstimatorConfig: hysteresis must be in [0, 1), got {self.hysteresis!r}")
-        if not 0 < self.saturation_fraction <= 1:
-            raise ValueError(
-                f"EstimatorConfig: saturation_fraction must be in (0, 1], got {self.saturation_fraction!r}"
-            )
-        if not (isinstance(self.substeps, int) and self.substeps >= 1):
-            raise ValueError(f"EstimatorConfig: substeps must be an integer >= 1, got {self.substeps!r}")
-        if not (np.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise ValueError(f"EstimatorConfig: rate_hz must be > 0, got {self.rate_hz!r}")
-        if not np.isfinite(self.gravity_m_s2):
-            raise ValueError(f"EstimatorConfig: gravity_m_s2 must be finite, got {self.gravity_m_s2!r}")
-
-    @property
-    def dt(self) -> float:
-        """Sample period, s."""
-        return 1.0 / self.rate_hz
-
-
-def _gains_from(t: Mapping[str, Any], path: str | Path, name: str) -> ObserverGains:
-    require_keys(
-        t,
-        path=path,
-        name=name,
-        required=("kp_force_N_m", "kv_force_N_s_m", "kp_torque_N_m", "kv_torque_N_m_s"),
-        optional=("source",),
-    )
-    vals = [
-        get_float(t, k, path=path, name=name)
-        for k in ("kp_force_N_m", "kv_force_N_s_m", "kp_torque_N_m", "kv_torque_N_m_s")
-    ]
-    try:
-        return ObserverGains.create(vals[0], vals[1], vals[2], vals[3], source=f"{path}: [{name}]")
-    except ValueError as exc:
-        raise ModelFileError(str(exc)) from None
-
-
-def load_observer_config(path: str | Path) -> EstimatorConfig:
-    """Read ``models/observers.toml``: tables ``[gains]``, ``[second_observer]``, ``[options]``."""
-    doc = read_toml(path)
-    require_keys(
-        doc,
-        path=path,
-        name="",
-        required=("gains", "second_observer", "options"),
-        optional=("baselines", "study", "contact_band"),
-    )
-    gains = _gains_from(doc["gains"], path, "gains")
-    second = _gains_from(doc["second_observer"], path, "second_observer")
-    o = doc["options"]
-    require_keys(
-        o,
-        path=path,
-        name="options",
-        required=(),
-        optional=(
-            "sign_mode",
-            "hysteresis",
-            "saturation_fraction",
-            "substeps",
-            "rate_hz",
-            "gravity_m_s2",
-            "measurement_hold",
-        ),
-    )
-    try:
-        return EstimatorConfig(
-            gains=gains,
-            second_gains=second,
-            sign_mode=get_str(
-                o, "sign_mode", path=path, name="options", default="memoryless", choices=SIGN_MODES
-            ),
-            hysteresis=get_float(o, "hysteresis", path=path, name="options", default=0.05, nonnegative=True),
-            saturation_fraction=get_float(
-                o, "saturation_fraction", path=path, name="options", default=0.95, positive=True
-            ),
-            substeps=get_int(o, "substeps", path=path, name="options", default=2, minimum=1),
-            rate_hz=get_float(o, "rate_hz", path=path, name="options", default=500.0, positive=True),
-            gravity_m_s2=get_float(o, "gravity_m_s2", path=path, name="options", default=GRAVITY),
-            measurement_hold=get_str(
-                o, "measurement_hold", path=path, name="options", default="foh", choices=MEASUREMENT_HOLDS
-            ),
-        )
-    except ValueError as exc:
-        raise ModelFileError(f"{path}: [options]: {exc}") from None
-
-
-@dataclass(frozen=True)
-class EstimatorModel:
-    """The observer's own model of the body (``flotor``, possibly wrong) and its configuration."""
-
-    flotor: FlotorParams
-    config: EstimatorConfig
-
-    def with_parameter_error(self, mass_factor: float = 1.0, inertia_factor: float = 1.0) -> EstimatorModel:
-        """The same observer with mass and inertia (about the centre of mass) scaled (Section 3.4)."""
-        f = self.flotor
-        Jc = f.inertia_com * inertia_factor
-        m = f.mass * mass_factor
-        c = f.com
-        cx = np.array([[0, -c[2], c[1]], [c[2], 0, -c[0]], [-c[1], c[0], 0]])
-        J_o = Jc - m * cx @ cx
-        return replace(
-            self,
-            flotor=FlotorParams.create(m, c, J_o, name=f"{f.name} (m x{mass_factor}, J x{inertia_factor})"),
-        )
-
-    def with_config(self, **changes: Any) -> EstimatorModel:
-        """The same model with configuration fields replaced (validated)."""
-        return replace(self, config=replace(self.config, **changes))
 
 
 # ------------------------------------------------------------------------------------- symbolic models

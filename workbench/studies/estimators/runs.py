@@ -26,7 +26,7 @@ from workbench.estimation.contact_band_observer import (
     run_contact_band,
 )
 from workbench.estimation.corrected_observers import run_corrected
-from workbench.estimation.observers import EstimatorModel, _gains_from, load_observer_config
+from workbench.estimation.observer_config import EstimatorModel, gains_from_table, load_observer_config
 from workbench.model.quaternion import batch_conjugate, batch_log, batch_multiply, batch_rotation_matrices
 from workbench.model.rigid_body import load_flotor
 from workbench.model.sensor import load_sensor_file
@@ -132,7 +132,7 @@ def load_context(quick: bool) -> dict[str, Any]:
     doc = read_toml(MODELS / "observers.toml")
     study = doc.get("study", {})
     require_keys(study, path=MODELS / "observers.toml", name="study", required=("tuned_output_corrected",))
-    tuned = _gains_from(
+    tuned = gains_from_table(
         study["tuned_output_corrected"], MODELS / "observers.toml", "study.tuned_output_corrected"
     )
     flotor = load_flotor(MODELS / "simulation_flotor.toml")
