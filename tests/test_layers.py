@@ -118,9 +118,9 @@ def test_subpackages_have_docstrings_and_facades() -> None:
 
 
 def test_no_module_is_huge() -> None:
-    # One concept a module: the split keeps every module near 800 lines or less.
+    # One concept a module: no module over 800 lines.
     sizes = {str(p.relative_to(PACKAGE)): len(p.read_text().splitlines()) for p in _modules()}
-    assert {k: v for k, v in sizes.items() if v > 900} == {}
+    assert {k: v for k, v in sizes.items() if v > 800} == {}
 
 
 @pytest.mark.parametrize("old", sorted(_compat.MOVED))

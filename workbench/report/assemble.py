@@ -25,7 +25,7 @@ from pathlib import Path
 
 from workbench.core.resources import describe_path, models_dir
 from workbench.report.markdown import block_markdown, cell_text, claims_markdown, table_markdown
-from workbench.report.section import Block, Claim, Section, file_sha256, read_section
+from workbench.report.section import Block, Claim, Section, input_hashes, read_section
 
 __all__ = ["SECTION_ORDER", "THESIS_CLAIMS", "build_report", "main"]
 
@@ -110,10 +110,6 @@ def _git_commit() -> str:
     if res.returncode != 0:
         return "unknown (not a git checkout)"
     return res.stdout.strip() + (" (with uncommitted changes)" if dirty.stdout.strip() else "")
-
-
-def _model_hashes(models: Path) -> dict[str, str]:
-    return {str(p.relative_to(models.parent)): file_sha256(p) for p in sorted(models.rglob("*.toml"))}
 
 
 def collect_sections(build_dir: Path) -> tuple[list[tuple[str, str, str, Section | None, Path]], list[str]]:
@@ -240,7 +236,7 @@ def build_report(
     claims = claims_table(entry[3] for entry in ordered)
     versions = _versions()
     commit = _git_commit()
-    models = _model_hashes(models_dir())
+    models = input_hashes(sorted(models_dir().rglob("*.toml")))
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
     any_quick = quick or any(entry[3] is not None and entry[3].quick for entry in ordered)
 
