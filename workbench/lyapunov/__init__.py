@@ -7,7 +7,12 @@ Public API (others rely on these names):
 * :func:`polynomial_from_sx` / :func:`polynomials_from_sx` (exact coefficient extraction) and
   :func:`half_angle_substitution`;
 * :class:`SOSProgram` (Gram-matrix SOS programs in cvxpy) and :func:`validate` (exact validation);
-* :func:`parse_expression` (safe parser for typed candidates).
+* :func:`parse_expression` (safe parser for typed candidates);
+* :func:`largest_certified_level` (the one level search behind every "largest certified rho");
+* :func:`certified_eigenvalues` and :func:`lmi_certificate` (rigorous linear-stability certificates of a
+  matrix).
+
+The layer imports only :mod:`workbench.core`.
 """
 
 from workbench.lyapunov.attraction_region import region_of_attraction
@@ -16,6 +21,7 @@ from workbench.lyapunov.check import check_candidate
 from workbench.lyapunov.domain import Domain
 from workbench.lyapunov.expression import parse_expression
 from workbench.lyapunov.falsifier import falsify
+from workbench.lyapunov.level_search import LevelSearch, largest_certified_level
 from workbench.lyapunov.linear_stability import (
     EigenCertificate,
     LMICertificate,
@@ -47,6 +53,7 @@ __all__ = [
     "EigenCertificate",
     "GramCheck",
     "LMICertificate",
+    "LevelSearch",
     "LinPoly",
     "LyapunovSearch",
     "Polynomial",
@@ -59,6 +66,7 @@ __all__ = [
     "falsify",
     "find_lyapunov",
     "half_angle_substitution",
+    "largest_certified_level",
     "lmi_certificate",
     "monomials_up_to",
     "newton_basis",
