@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from workbench.cli.main import main
+from workbench.cli import main
 from workbench.simulation.simulate import SimulationResult
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from workbench.cli.main import main
+from workbench.cli import main
 from workbench.report.section import read_section
 from workbench.studies.codegen import CLAIM, CLAIM_THESIS
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from workbench.cli.main import main
+from workbench.cli import main
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 

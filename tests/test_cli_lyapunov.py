@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from workbench.cli import main
 from workbench.cli.lyapunov import parse_params
-from workbench.cli.main import main
 from workbench.report.section import read_section
 from workbench.verification import build_system, check_typed_candidate
 

@@ -52,3 +52,15 @@ def test_reports_name_built_in_files_as_the_repository_does(tmp_path: Path) -> N
     assert describe_path(proofs_dir() / "torque_1dof.py") == "proofs/torque_1dof.py"
     other = tmp_path / "x.toml"
     assert describe_path(other) == str(other)
+
+
+def test_a_name_is_looked_up_only_within_its_kind_and_pattern() -> None:
+    # models/flotor.toml exists, but it is not a scenario; and only codegen* files are code configurations
+    with pytest.raises(ResourceError, match="in models/scenarios"):
+        builtin_path("flotor", "scenarios")
+    assert builtin_names(pattern="codegen*") == ["codegen", "codegen_pid"]
+    assert builtin_path("codegen_pid", pattern="codegen*") == models_dir() / "codegen_pid.toml"
+    with pytest.raises(ResourceError, match=r"built-in names: codegen, codegen_pid$"):
+        builtin_path("flotor", pattern="codegen*")
+    with pytest.raises(ResourceError):  # no way out of models/ by name
+        builtin_path("../proofs/README", "scenarios")

@@ -8,6 +8,7 @@ virtual environment that borrows the test environment's third-party packages (bu
 from __future__ import annotations
 
 import os
+import shutil
 import site
 import subprocess
 import sys
@@ -35,18 +36,18 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, dic
     if not (ROOT / "pyproject.toml").is_file():
         pytest.skip("not run from a source checkout")
     tmp = tmp_path_factory.mktemp("wheel")
+    # A copy without build products: setuptools reuses a build/lib it finds, stale modules and all.
+    src = tmp / "src"
+    shutil.copytree(
+        ROOT,
+        src,
+        symlinks=True,
+        ignore=shutil.ignore_patterns(
+            ".git", ".venv", "build", "*.egg-info", "__pycache__", ".*_cache", ".hypothesis"
+        ),
+    )
     res = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "wheel",
-            "--no-deps",
-            "-q",
-            "-w",
-            str(tmp),
-            str(ROOT),
-        ],
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp), str(src)],
         capture_output=True,
         text=True,
         timeout=600,
@@ -101,6 +102,14 @@ def test_the_wheel_holds_the_built_in_files(installed: tuple[Path, Path, dict[st
     assert (models / "observers.toml").is_file() and (models / "scenarios" / "pid_hover.toml").is_file()
     assert not models.is_symlink() and (proofs / "force_estimator.py").is_file()
     assert (templates / "maglev_controller.c").is_file()
+    package = Path(lines[0]).parent
+    shipped = {p.relative_to(package) for p in package.rglob("*.py") if "builtin" not in p.parts}
+    source = {
+        p.relative_to(ROOT / "workbench")
+        for p in (ROOT / "workbench").rglob("*.py")
+        if "builtin" not in p.parts
+    }
+    assert shipped == source  # every module, and no stale one
     ours = {p.relative_to(ROOT / "models") for p in (ROOT / "models").rglob("*.toml")}
     assert {p.relative_to(models) for p in models.rglob("*.toml")} == ours
 
@@ -109,8 +118,11 @@ def test_the_wheel_holds_the_built_in_files(installed: tuple[Path, Path, dict[st
     ("args", "expect"),
     [
         (["--help"], "lyapunov"),
-        (["lyapunov", "check", "force", "--candidate", "0.5*kp*x_err_x^2 + 0.5*m*v_err_x^2"], "force"),
-        (["verify", "force_estimator", "--out", "proofs_out"], "proved"),
+        (
+            ["lyapunov", "check", "force", "--candidate", "0.5*kp*x_err_x^2 + 0.5*m*v_err_x^2"],
+            "V > 0       proved",
+        ),
+        (["verify", "force_estimator", "--out", "proofs_out"], "0 proof file(s) failed"),
         (["simulate", "pid_hover", "--out", "sim/pid_hover", "--no-csv", "--no-progress"], "pid_hover.npz"),
         (["control", "check", "fig6_26"], "OK"),
     ],
@@ -120,7 +132,7 @@ def test_commands_work_from_an_empty_directory(
 ) -> None:
     _, empty, env = installed
     res = _run(["workbench", *args], empty, env)
-    assert res.returncode in (0, 1), res.stderr  # 1: a check that ran and failed is still a working command
+    assert res.returncode == 0, res.stdout + res.stderr
     assert expect in res.stdout, res.stdout + res.stderr
     assert "Traceback" not in res.stderr
 

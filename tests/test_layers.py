@@ -17,7 +17,8 @@ from workbench import _compat
 
 PACKAGE = Path(workbench.__file__).resolve().parent
 
-#: Library layers by rank: a module may import only from layers of a lower or equal rank.
+#: Library layers by rank: a module may import only from its own layer and from layers of a lower rank (two
+#: layers of one rank are independent of each other, so no cycle can form between them).
 RANK = {
     "core": 0,
     "model": 1,
@@ -78,6 +79,8 @@ def _violations() -> list[str]:
                     bad.append(f"{where}: the library ({own}) imports the top layer {target}")
                 elif RANK[target] > RANK[own]:
                     bad.append(f"{where}: {own} (rank {RANK[own]}) imports upward into {target}")
+                elif RANK[target] == RANK[own]:
+                    bad.append(f"{where}: {own} imports its sibling layer {target} (rank {RANK[own]})")
             elif own in TOP and target in TOP and target not in TOP[own]:
                 bad.append(f"{where}: {own} imports {target}")
     return bad
@@ -101,10 +104,20 @@ def test_walker_catches_an_upward_import(tmp_path: Path, monkeypatch: pytest.Mon
     (fake / "studies").mkdir()
     for d in (fake, fake / "model", fake / "studies"):
         (d / "__init__.py").write_text("")
-    (fake / "model" / "bad.py").write_text("from workbench.studies import rcc\nimport workbench.cli.main\n")
+    (fake / "model" / "bad.py").write_text(
+        "from workbench.studies import rcc\n"
+        "import workbench.cli.entry_point\n"
+        "from workbench.lyapunov import sos\n"
+        "from workbench.estimation.observers import run_estimator\n"
+        "from workbench.core.units import GRAVITY\n"
+    )
     monkeypatch.setattr(sys.modules[__name__], "PACKAGE", fake)
     found = _violations()
-    assert len(found) == 2 and all("model" in v and "top layer" in v for v in found)
+    assert len(found) == 4, found
+    assert all("model" in v for v in found) and sum("top layer" in v for v in found) == 2
+    assert any("sibling layer lyapunov" in v for v in found) and any(
+        "upward into estimation" in v for v in found
+    )
 
 
 def test_subpackages_have_docstrings_and_facades() -> None:
@@ -148,6 +161,27 @@ def test_named_old_paths_keep_working() -> None:
     from workbench.model.quaternion import quat_multiply as new_qmul
 
     assert old_regressor is regressor and quat_multiply is new_qmul and load_observer_config is new_loader
+
+
+def test_a_script_sees_the_deprecation_without_asking() -> None:
+    # Python's default filters show a DeprecationWarning only when it is attributed to __main__: the warning
+    # must name the importing line, not the import system.
+    res = subprocess.run(
+        [sys.executable, "-c", "import workbench.quaternion"], capture_output=True, text=True, timeout=120
+    )
+    assert (
+        res.returncode == 0
+        and "DeprecationWarning" in res.stderr
+        and "workbench.model.quaternion" in res.stderr
+    )
+
+
+def test_an_old_name_without_a_command_line_fails_cleanly() -> None:
+    res = subprocess.run(
+        [sys.executable, "-m", "workbench.chapter2"], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert res.returncode != 0 and "has no command line of its own" in res.stderr
+    assert "Traceback" not in res.stderr
 
 
 def test_old_python_m_entry_point_runs() -> None:

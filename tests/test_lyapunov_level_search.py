@@ -1,6 +1,7 @@
 """The one largest-certified-level search, against thresholds known in advance."""
 
 import math
+from fractions import Fraction
 
 import pytest
 from hypothesis import given, settings
@@ -57,9 +58,10 @@ def test_biased_split_sequence() -> None:
         return rho <= 0.55
 
     s = largest_certified_level(
-        ok, hi=1.0, try_hi=False, steps=3, first=0.5, after_success=0.6, after_failure=1 / 3
+        ok, hi=1.0, try_hi=False, steps=3, first=0.5, after_success=0.6, after_failure=Fraction(1, 3)
     )
-    assert calls[0] == 0.5 and calls[1] == pytest.approx(0.8) and calls[2] == pytest.approx(0.6)
+    # bit for bit the arithmetic the atlas always used: lo + 0.6 (hi - lo), then lo + (hi - lo) / 3
+    assert calls == [0.5, 0.5 + 0.6 * (1.0 - 0.5), 0.5 + (0.8 - 0.5) / 3]
     assert s.level == 0.5
 
 

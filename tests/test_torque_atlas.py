@@ -239,9 +239,9 @@ def test_sos_level_search_below_the_sampled_bound() -> None:
     assert reg.n_solves == 3 == len(reg.rho_tried)
     lo, top, expect = 0.0, hi, 0.5 * hi
     for level, ok in reg.rho_tried:
-        assert level == pytest.approx(expect, rel=1e-15)
+        assert level == expect  # the same arithmetic as the search before it became shared
         lo, top = (level, top) if ok else (lo, level)
-        expect = lo + (0.6 if ok else 1 / 3) * (top - lo)
+        expect = lo + 0.6 * (top - lo) if ok else lo + (top - lo) / 3
     assert reg.validated and reg.rho == max(level for level, ok in reg.rho_tried if ok)
     # a sampled state with V' >= 0 bounds every certified level; the analytic level is certified (V_a' < 0)
     assert reg.rho < hi

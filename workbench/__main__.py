@@ -2,6 +2,6 @@
 
 import sys
 
-from workbench.cli.main import main
+from workbench.cli.entry_point import main
 
 sys.exit(main())

@@ -65,15 +65,26 @@ MOVED: dict[str, str] = {
     "bench_observers": "bench.observers",
     "bench_proofs": "bench.proofs",
     "bench_simulate": "bench.simulate",
+    # split into several modules; its public names are the package's
+    "lyapunov.analysis": "lyapunov",
 }
 
 
-def _warn(old: str, new: str) -> None:
-    warnings.warn(
-        f"{old} is deprecated and will be removed; import {new} instead",
-        DeprecationWarning,
-        stacklevel=4,
+def _warn(old: str, new: str, *, command: bool = False) -> None:
+    # stacklevel 3 names the importing line (the import system's own frames are skipped), so the default
+    # filters show the warning to a script that uses an old name.
+    what = (
+        f"python -m {old} is deprecated and will be removed; run python -m {new}"
+        if command
+        else (f"{old} is deprecated and will be removed; import {new} instead")
     )
+    if command and not sys.warnoptions:
+        # ``python -m`` has no importing line of the user's: show the warning unless filters were given.
+        with warnings.catch_warnings():
+            warnings.simplefilter("default", DeprecationWarning)
+            warnings.warn(what, DeprecationWarning, stacklevel=3)
+    else:
+        warnings.warn(what, DeprecationWarning, stacklevel=3)
 
 
 class _AliasLoader(importlib.abc.Loader):
@@ -99,13 +110,15 @@ class _AliasLoader(importlib.abc.Loader):
         if spec.submodule_search_locations is not None:  # a package: run its __main__
             name = f"{self.new}.__main__"
             spec = importlib.util.find_spec(name)
-            assert spec is not None and spec.loader is not None
+            if spec is None or spec.loader is None:
+                raise ImportError(f"{self.old} (now {self.new}) has no command line of its own")
         loader = spec.loader
-        assert isinstance(loader, importlib.abc.InspectLoader)
+        if not isinstance(loader, importlib.abc.InspectLoader):  # pragma: no cover - source files only
+            raise ImportError(f"{name}: cannot be run with python -m")
         return loader, name
 
     def get_code(self, fullname: str) -> CodeType | None:
-        _warn(self.old, self.new)
+        _warn(self.old, self.new, command=True)
         loader, name = self._target()
         return loader.get_code(name)
 

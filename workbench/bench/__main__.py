@@ -3,7 +3,7 @@
 import logging
 import sys
 
-from workbench.bench.main import main
+from workbench.bench.runner import main
 
 logging.basicConfig(level=logging.INFO, format="%(message)s")
 sys.exit(main(sys.argv[1:]))

@@ -3,6 +3,6 @@
 Sits on top of the library and the studies; nothing imports it.
 """
 
-from workbench.cli.main import build_parser, main
+from workbench.cli.entry_point import build_parser, main
 
 __all__ = ["build_parser", "main"]

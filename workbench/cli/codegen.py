@@ -22,13 +22,22 @@ from typing import Any
 __all__ = ["register"]
 
 
+def __getattr__(name: str) -> Any:
+    # The stage moved to workbench.studies.codegen; imported on first use to keep the command quick to start.
+    if name == "run_stage":
+        from workbench.studies.codegen import run_stage
+
+        return run_stage
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def _codegen(args: argparse.Namespace) -> int:
     from workbench.codegen import CodegenError, build_library, build_models, generate, load_codegen_config
     from workbench.core.resources import ResourceError, resolve_model_file
     from workbench.studies.codegen import run_stage
 
     try:
-        config = resolve_model_file(args.config)
+        config = resolve_model_file(args.config, pattern="codegen*")
     except ResourceError as exc:
         print(f"workbench codegen: error: {exc}", file=sys.stderr)
         return 2

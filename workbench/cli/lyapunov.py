@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 
 from workbench.studies.verification import verify_section
-from workbench.verification.builtin_systems import SYSTEM_NAMES
+from workbench.verification.builtin_systems import SYSTEM_NAMES, BuiltSystem, build_system
 from workbench.verification.proof_runner import (
     PROOFS_DIR,
     ProofResult,
@@ -50,7 +50,17 @@ from workbench.verification.proof_runner import (
 )
 from workbench.verification.typed_candidate import check_typed_candidate
 
-__all__ = ["parse_params", "register"]
+# The library names this module offered before they moved (to workbench.verification and
+# workbench.studies.verification) stay importable from it.
+__all__ = [
+    "SYSTEM_NAMES",
+    "BuiltSystem",
+    "build_system",
+    "check_typed_candidate",
+    "parse_params",
+    "register",
+    "verify_section",
+]
 
 log = logging.getLogger(__name__)
 

@@ -4,6 +4,9 @@ built-in resources (models, proof files, C templates) found through the installe
 Imports nothing from the rest of :mod:`workbench`.
 """
 
+from workbench.core.bisection import (
+    geometric_bisection,
+)
 from workbench.core.compiled import (
     CompilerUnavailable,
     cache_dir,
@@ -48,6 +51,7 @@ __all__ = [
     "compiler_available",
     "describe_path",
     "dumps",
+    "geometric_bisection",
     "get_bool",
     "get_float",
     "get_int",

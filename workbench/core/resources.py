@@ -9,6 +9,7 @@ one; :func:`resolve_model_file` accepts either a path or such a name, as the com
 
 from __future__ import annotations
 
+from fnmatch import fnmatch
 from importlib import resources
 from pathlib import Path
 
@@ -52,30 +53,40 @@ def templates_dir() -> Path:
     return _package_dir("codegen", "templates")
 
 
-def builtin_names(kind: str = "") -> list[str]:
-    """The built-in model files under ``models/<kind>`` as names without ``.toml`` (``"scenarios/x"``)."""
+def builtin_names(kind: str = "", pattern: str = "*") -> list[str]:
+    """The built-in model files under ``models/<kind>`` as names without ``.toml``, relative to ``models/``
+    (``"scenarios/pid_hover"``), those whose name within ``kind`` matches the glob ``pattern``."""
     base = models_dir()
     top = base / kind if kind else base
     if not top.is_dir():
         return []
-    return sorted(str(p.relative_to(base).with_suffix("")) for p in top.rglob("*.toml"))
+    return sorted(
+        str(p.relative_to(base).with_suffix(""))
+        for p in top.rglob("*.toml")
+        if fnmatch(str(p.relative_to(top).with_suffix("")), pattern)
+    )
 
 
-def builtin_path(name: str, kind: str = "") -> Path:
-    """The path of built-in model file ``name`` (``.toml`` optional), looked up under ``models/<kind>``.
+def builtin_path(name: str, kind: str = "", pattern: str = "*") -> Path:
+    """The path of built-in model file ``name`` (``.toml`` optional) under ``models/<kind>``.
+
+    ``name`` may carry the kind (``"scenarios/pid_hover"``); ``pattern`` (a glob on the name within the kind)
+    narrows what is accepted, e.g. ``"codegen*"`` for code-generation configurations.
 
     Raises
     ------
     ResourceError
-        No such built-in file; the message lists the built-in names of that kind.
+        No such built-in file; the message lists the built-in names of that kind (and pattern).
     """
     base = models_dir()
-    rel = name if name.endswith(".toml") else f"{name}.toml"
-    for candidate in (base / kind / rel, base / rel):
-        if candidate.is_file():
-            return candidate
-    known = builtin_names(kind)
-    shown = [n.removeprefix(f"{kind}/") for n in known] if kind else known
+    top = base / kind if kind else base
+    stem = name.removesuffix(".toml")
+    if kind:
+        stem = stem.removeprefix(f"{kind}/")
+    candidate = top / f"{stem}.toml"
+    if ".." not in Path(stem).parts and fnmatch(stem, pattern) and candidate.is_file():
+        return candidate
+    shown = [n.removeprefix(f"{kind}/") if kind else n for n in builtin_names(kind, pattern)]
     where = f"models/{kind}" if kind else "models"
     raise ResourceError(
         f"{name!r} is neither a file nor a built-in name in {where}; built-in names: "
@@ -83,14 +94,14 @@ def builtin_path(name: str, kind: str = "") -> Path:
     )
 
 
-def resolve_model_file(text: str | Path, kind: str = "") -> Path:
+def resolve_model_file(text: str | Path, kind: str = "", pattern: str = "*") -> Path:
     """``text`` as a path when it names an existing file, else as a built-in name (:func:`builtin_path`)."""
     p = Path(text)
     if p.is_file():
         return p
     if p.exists():
         raise ResourceError(f"{p}: is a directory, expected a file")
-    return builtin_path(str(text), kind)
+    return builtin_path(str(text), kind, pattern)
 
 
 def describe_path(path: str | Path) -> str:

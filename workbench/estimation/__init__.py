@@ -47,9 +47,12 @@ from workbench.estimation.error_systems import (
     torque_error_system_3d_hemisphere,
 )
 from workbench.estimation.observer_config import (
+    MEASUREMENT_HOLDS,
+    SIGN_MODES,
     EstimatorConfig,
     EstimatorModel,
     ObserverGains,
+    gains_from_table,
     load_observer_config,
 )
 from workbench.estimation.observers import (
@@ -77,6 +80,8 @@ from workbench.estimation.observers import (
 __all__ = [
     "FLAG_NAMES",
     "FORCE_STATE",
+    "MEASUREMENT_HOLDS",
+    "SIGN_MODES",
     "TORQUE_STATE",
     "AxisDesign",
     "BaselineConfig",
@@ -104,6 +109,7 @@ __all__ = [
     "force_error_system",
     "force_estimator_transfer",
     "force_observer_ode",
+    "gains_from_table",
     "initial_state",
     "kalman_filter",
     "linearise",

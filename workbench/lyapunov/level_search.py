@@ -9,6 +9,8 @@ attempt succeeded, so the search never reports a level it has not certified.
 The split point is ``lo + frac (hi - lo)``, with ``frac`` chosen after a success or a failure (the midpoint
 ``(lo + hi) / 2`` when ``frac = 1/2``): plain bisection, or a biased split that spends few solves when the
 attempts are expensive (the torque atlas moves up by 0.6 after a success and down to a third after a failure).
+A ``frac`` given as a :class:`fractions.Fraction` ``p/q`` splits at ``lo + (hi - lo) p / q`` in floating
+point, so a third is exactly ``(hi - lo) / 3``, not ``(hi - lo)`` times the rounded ``1/3``.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from fractions import Fraction
 
 __all__ = ["LevelSearch", "largest_certified_level"]
 
@@ -39,7 +42,9 @@ class LevelSearch:
     attempts: int
 
 
-def _split(lo: float, hi: float, frac: float) -> float:
+def _split(lo: float, hi: float, frac: float | Fraction) -> float:
+    if isinstance(frac, Fraction):
+        return lo + (hi - lo) * frac.numerator / frac.denominator
     return 0.5 * (lo + hi) if frac == 0.5 else lo + frac * (hi - lo)
 
 
@@ -53,9 +58,9 @@ def largest_certified_level(
     try_hi: bool = True,
     steps: int | None = None,
     rel_tol: float | None = None,
-    first: float = 0.5,
-    after_success: float = 0.5,
-    after_failure: float = 0.5,
+    first: float | Fraction = 0.5,
+    after_success: float | Fraction = 0.5,
+    after_failure: float | Fraction = 0.5,
 ) -> LevelSearch:
     """Largest level ``rho > 0`` with ``attempt(rho)`` true, by bracketing then splitting.
 
@@ -76,8 +81,9 @@ def largest_certified_level(
         ``ceil(log2(1/rel_tol)) + 4`` attempts).
     rel_tol : float, optional
         Relative width at which splitting stops.
-    first, after_success, after_failure : float in (0, 1)
-        Where the bracket is split: first, and after a success or a failure.
+    first, after_success, after_failure : float or Fraction in (0, 1)
+        Where the bracket is split: first, and after a success or a failure (a ``Fraction`` for an exact
+        division, see the module notes).
 
     Returns
     -------

@@ -9,6 +9,7 @@ from workbench.report.assemble import (
     SECTION_ORDER,
     THESIS_CLAIMS,
     build_report,
+    main,
 )
 from workbench.report.markdown import (
     block_markdown,
@@ -46,6 +47,7 @@ __all__ = [
     "file_sha256",
     "find_chromium",
     "input_hashes",
+    "main",
     "read_section",
     "render",
     "section_markdown",

@@ -39,9 +39,9 @@ CLAIM_THESIS = "500 Hz, 2 ms (Appendix D)"
 #: Issue #6 target for one full step on this machine, us.
 STEP_TARGET_US = 2.0
 #: Where ``make bench`` (:func:`workbench.bench.codegen.bench`) records the long checks that this stage
-#: reports (sanitizers, valgrind, clang, the Cortex-M4F build): ``build/codegen/checks.json`` of the
-#: directory the process started in.
-CHECKS_RECORD = Path.cwd() / "build" / "codegen" / "checks.json"
+#: reports (sanitizers, valgrind, clang, the Cortex-M4F build), relative to the working directory (``make``
+#: runs both from the repository's top).
+CHECKS_RECORD = Path("build") / "codegen" / "checks.json"
 
 
 def _sil(models: Any, cfg: Any, out: Path, man: dict[str, Any], quick: bool) -> dict[str, Any]:

@@ -205,7 +205,7 @@ def sos_region_of_attraction(
             steps=steps,
             first=0.5,
             after_success=0.6,
-            after_failure=1 / 3,
+            after_failure=Fraction(1, 3),
         ).level
     lmax = float(np.linalg.eigvalsh(P)[-1])
     ball = math.sqrt(best / lmax) * (1 - 1e-12) if best > 0 else 0.0

@@ -18,7 +18,7 @@ import workbench.bench
 log = logging.getLogger(__name__)
 
 #: Modules of the package that are not benchmarks.
-_NOT_BENCH = frozenset({"main", "__main__"})
+_NOT_BENCH = frozenset({"runner", "__main__"})
 
 
 def main(argv: list[str] | None = None) -> int:
