@@ -67,6 +67,10 @@ class Section:
     claims : tuple of Claim
     quick : bool
         Produced with coarse settings (``QUICK=1``).
+    summary : str
+        The section's key result in two to four lines (Markdown-light: ``**bold**``, ``*em*``, ```code```),
+        shown at the top of the section and, as a "new" finding, in the report's summary. Generated from the
+        data like the rest of the text; empty in files written before the field existed.
     """
 
     key: str
@@ -76,6 +80,7 @@ class Section:
     blocks: tuple[Block, ...] = ()
     claims: tuple[Claim, ...] = ()
     quick: bool = False
+    summary: str = ""
 
 
 def file_sha256(path: str | Path) -> str:
@@ -133,6 +138,7 @@ def read_section(path: str | Path) -> Section:
             blocks,
             claims,
             bool(d.get("quick", False)),
+            str(d.get("summary", "")),
         )
     except (KeyError, TypeError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path}: malformed report section ({exc})") from None
