@@ -106,3 +106,30 @@ def test_codegen_help_has_an_example_and_progress_goes_to_stderr(
     assert main(["codegen", "codegen_pid", "--out", str(tmp_path / "o"), "--no-build"]) == 0
     cap = capsys.readouterr()
     assert "building the symbolic models" in cap.err and "parameter file" in cap.out
+
+
+def test_stage_inputs_and_long_check_texts() -> None:
+    from workbench.codegen import load_codegen_config
+    from workbench.core.resources import describe_path
+    from workbench.report.lint import absolute_paths
+    from workbench.studies import codegen as stage
+
+    files = [describe_path(p) for p in stage._configuration_files(load_codegen_config(CONFIG))]
+    # the configuration, its scenario and everything they name, each once
+    assert files[0] == "models/codegen.toml" and len(files) == len(set(files))
+    assert {"models/scenarios/codegen_rcc_hover.toml", "models/control/fig6_26.toml"} <= set(files)
+    assert {"models/actuation.toml", "models/observers.toml", "models/flotor.toml"} <= set(files)
+    rows, text = stage._long_check_text(None, "no record of them", quick=True)
+    assert rows == () and "did not run them" in text and "make bench" in text and "quick build" in text
+    assert "codegen/checks.json in the build directory" in text and absolute_paths(text) == []
+    rec = {
+        "checks": {
+            "ASan+UBSan, double": "clean on 10 vectors",
+            "clang strict, double": "skipped: clang not installed",
+            "valgrind memcheck, double": "FAILED: leak",
+        }
+    }
+    rows, text = stage._long_check_text(rec, "make bench, 2026-01-01", quick=False)
+    assert len(rows) == 3 and "as last recorded by make bench" in text
+    line = stage._long_check_summary(rec, "make bench, 2026-01-01", quick=False)
+    assert "1 of 3 clean" in line and "FAILED: valgrind memcheck, double" in line and "clang strict" in line

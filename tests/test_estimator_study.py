@@ -12,6 +12,7 @@ import pytest
 from workbench.core.model_files import ModelFileError
 from workbench.estimation.contact_band_observer import design_contact_band
 from workbench.model.sensor import load_sensor_file
+from workbench.report.lint import issue_references, long_paragraphs, missing_inputs
 from workbench.report.section import read_section
 from workbench.simulation.scenario import load_scenario
 from workbench.studies.estimators import (
@@ -138,6 +139,9 @@ def test_quick_study_writes_table_section_and_meets_steady_state(tmp_path: Path)
     sec = read_section(tmp_path / "section.json")
     assert sec.key == "estimators" and sec.quick is True
     assert "QUICK RUN" in sec.blocks[0].text
+    # a reader's format: short paragraphs, a generated summary, no tracker numbers, every input recorded
+    assert long_paragraphs(sec) == [] and issue_references(sec) == [] and missing_inputs(sec) == []
+    assert "steady-state errors" in sec.summary and "velocity criteria" in sec.summary
     claims = {c.claim: c for c in sec.claims}
     assert set(CLAIMS) <= set(claims)
     assert claims[CLAIMS[0]].verdict == "confirmed"
@@ -191,8 +195,8 @@ def test_design_scan_and_validation_score_what_they_say() -> None:
     cuts = []
     for off in (0, 1):
         lg = seed_logs(ctx, off)
-        rows = velocity_rows(ctx, lg["hand_shaking"], lg["rest"], design)
-        cuts.append(rows["observer"]["velocity_rms_contact_m_s"] / rows[CB]["velocity_rms_contact_m_s"])
+        vrows = velocity_rows(ctx, lg["hand_shaking"], lg["rest"], design)
+        cuts.append(vrows["observer"]["velocity_rms_contact_m_s"] / vrows[CB]["velocity_rms_contact_m_s"])
     assert d["cut"] == pytest.approx(min(cuts), rel=1e-12)
     assert d["margin"] == design_margin(d["cut"], d["noise_vs_filtered_diff"], d["steady_state_rel"])
     # the task's RMS widens the angular filter: a large cut and a noise floor above the filtered difference
@@ -201,7 +205,7 @@ def test_design_scan_and_validation_score_what_they_say() -> None:
     seeds = seed_study(ctx, offsets=(2,))
     (p,) = seeds["per_seed"]
     assert p["seed_offset"] == 2
-    # the verdict on the validation log, recomputed from its figures against the bounds of issue #4
+    # the verdict on the validation log, recomputed from its figures against the estimator targets' bounds
     c = p[CB]
     noise = [c[f"{k}_noise_vs_{ref}_diff"] for k in ("velocity", "omega") for ref in ("raw", "filtered")]
     expected = (

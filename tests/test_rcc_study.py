@@ -10,6 +10,7 @@ import pytest
 
 from workbench.control import LoopBuilder, RCCConfig
 from workbench.core.units import CM
+from workbench.report.lint import issue_references, long_paragraphs, missing_inputs
 from workbench.report.section import read_section
 from workbench.studies import rcc as rcc_study
 
@@ -112,6 +113,8 @@ def test_run_study_quick(tmp_path: Path) -> None:
     assert rcc_study.THESIS["stable_distance_cm"] * CM == pytest.approx(0.1)
     sec = read_section(tmp_path / "section.json")
     assert sec.key == "rcc" and sec.quick
+    assert long_paragraphs(sec) == [] and issue_references(sec) == [] and missing_inputs(sec) == []
+    assert "Largest stable position stiffness" in sec.summary and "rotator" in sec.summary
     assert tuple(cl.claim for cl in sec.claims) == CLAIMS
     assert all(cl.measured and cl.reason for cl in sec.claims)
     figs = {b.path for b in sec.blocks if b.kind == "figure"}

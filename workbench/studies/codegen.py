@@ -15,8 +15,10 @@
   ``mps2-an386``, bare metal), fed the same SIL inputs of ``maglev_step`` and compared with the model and
   the host single-precision build; instructions per step, stack, flash/RAM, the double-precision check
   (:func:`workbench.codegen.target.measure_target`, recorded in ``OUT/target.json``);
-* the long checks (sanitizers, valgrind, clang) as last recorded by ``make bench``
-  (:data:`CHECKS_RECORD`), with their date.
+* the long checks (ASan/UBSan, valgrind memcheck, clang strict builds, the Cortex-M4F build) as last
+  recorded by ``make bench`` (:data:`CHECKS_RECORD`), with their date, or a plain statement that this build
+  did not run them and which command does. They are not run inside the stage: the sanitizer builds of the
+  generated C alone take minutes on the two-core build machine, against a stage budget of seconds.
 
 With ``quick`` (``make report QUICK=1``): 1,000 inputs, a 0.2 s loop, portable builds only, no ARM build
 (the on-target figures are those of ``OUT/target.json`` when it was recorded for the same model).
@@ -41,12 +43,21 @@ log = logging.getLogger(__name__)
 #: The thesis claim this stage measures (report claims table).
 CLAIM = "Control at 500 Hz within a 2 ms budget"
 CLAIM_THESIS = "500 Hz, 2 ms (Appendix D)"
-#: Issue #6 target for one full step on this machine, us.
+#: Target for one full step on this machine (the generated C, double, portable build), us.
 STEP_TARGET_US = 2.0
 #: Where ``make bench`` (:func:`workbench.bench.codegen.bench`) records the long checks that this stage
 #: reports (sanitizers, valgrind, clang, the Cortex-M4F build), relative to the working directory (``make``
-#: runs both from the repository's top).
+#: runs both from the repository's top, so it is ``codegen/checks.json`` under the build directory).
 CHECKS_RECORD = Path("build") / "codegen" / "checks.json"
+#: :data:`CHECKS_RECORD` as the report names it: relative to the build directory, whatever the checkout.
+_RECORD_NAME = "codegen/checks.json in the build directory"
+
+#: What the long checks are, in the report's words.
+_LONG_CHECKS = (
+    "ASan+UBSan and valgrind memcheck on the SIL vectors of every function and the C API, clang strict "
+    "builds in both precisions, the Cortex-M4F cross build"
+)
+
 #: The on-target record, relative to the stage's output directory.
 TARGET_RECORD = "target.json"
 
@@ -115,11 +126,11 @@ def _sil(models: Any, cfg: Any, out: Path, man: dict[str, Any], quick: bool) -> 
 def _checks_record(man: dict[str, Any]) -> tuple[dict[str, Any] | None, str]:
     """The long checks last recorded by ``make bench`` (:data:`CHECKS_RECORD`) and a note naming their run."""
     if not CHECKS_RECORD.is_file():
-        return None, f"no record yet ({CHECKS_RECORD} is written by make bench)"
+        return None, "no record of them"
     try:
         rec = json.loads(CHECKS_RECORD.read_text())
     except json.JSONDecodeError as exc:
-        return None, f"{CHECKS_RECORD} is unreadable ({exc})"
+        return None, f"their record {_RECORD_NAME} is unreadable ({exc})"
     same = rec.get("model_hash") == man["model_hash"]
     note = f"{rec.get('command', '?')}, {rec.get('date', '?')}" + (
         "" if same else f"; for an earlier model (hash {str(rec.get('model_hash', ''))[:12]}), not this one"
@@ -239,21 +250,24 @@ def _target_blocks(rec: dict[str, Any] | None, note: str) -> tuple[Any, ...]:
             )
         )
     pr = sz["probe"]
-    text = (
-        f"On the emulated Cortex-M4F ({note}): {rec['board']}; the single-precision step through the C API "
-        f"(mlv_step), bare metal with newlib and semihosting, fed {rec['samples']:,} SIL inputs of "
-        "maglev_step "
-        f"(build: {rec['flags']}). Instructions: SysTick under -icount, calibrated on the target against a "
-        f"loop of {2 * (cal['n_long'] - cal['n_short']):,} instructions: {cal['instructions_per_tick']:.4f} "
-        "instructions per tick (the board's 25 MHz clock implies "
-        f"{cal['expected_instructions_per_tick']:.4f}), "
-        f"an empty measurement {cal['ticks_empty']} ticks; these are instructions, not cycles (loads, "
-        "divisions and square roots take several cycles on a Cortex-M4). Static stack: the deepest chain "
-        f"{' > '.join(static['path'])}. Flash and RAM of a firmware holding the step alone (size probe, "
-        f"--gc-sections): flash {pr['flash']:,} B (of which the code reachable from mlv_step "
-        f"{sz['step_code']:,} B), RAM {pr['ram']:,} B plus the stack (sizeof mlv_controller "
-        f"{rec['structs']['controller']} B, mlv_output {rec['structs']['output']} B); the whole library "
-        f"(every generated function) has text {sz['library']['total']['text']:,} B."
+    text = "\n\n".join(
+        (
+            f"On the emulated Cortex-M4F ({note}): {rec['board']}; the single-precision step through the C "
+            f"API (mlv_step), bare metal with newlib and semihosting, fed {rec['samples']:,} SIL inputs of "
+            f"maglev_step (build: {rec['flags']}).",
+            "Instructions: SysTick under -icount, calibrated on the target against a loop of "
+            f"{2 * (cal['n_long'] - cal['n_short']):,} instructions: {cal['instructions_per_tick']:.4f} "
+            "instructions per tick (the board's 25 MHz clock implies "
+            f"{cal['expected_instructions_per_tick']:.4f}), an empty measurement {cal['ticks_empty']} ticks. "
+            "These are instructions, not cycles: loads, divisions and square roots take several cycles on a "
+            "Cortex-M4.",
+            f"Static stack: the deepest chain {' > '.join(static['path'])}.",
+            "Flash and RAM of a firmware holding the step alone (size probe, --gc-sections): flash "
+            f"{pr['flash']:,} B (of which the code reachable from mlv_step {sz['step_code']:,} B), RAM "
+            f"{pr['ram']:,} B plus the stack (sizeof mlv_controller {rec['structs']['controller']} B, "
+            f"mlv_output {rec['structs']['output']} B); the whole library (every generated function) has "
+            f"text {sz['library']['total']['text']:,} B.",
+        )
     )
     return (
         Block("text", text),
@@ -289,6 +303,78 @@ def _parameter_cost_blocks(cost: dict[str, Any]) -> tuple[Any, ...]:
     )
 
 
+def _configuration_files(cfg: Any) -> list[Path]:
+    """The model files the stage reads: the configuration, its scenario, coil model, observer files, and
+    every ``.toml`` file those name in turn (the scenario's flotor and control configuration, ...), in the
+    order first met."""
+    from workbench.core.model_files import read_toml
+
+    found: list[Path] = []
+
+    def visit(path: Path, depth: int) -> None:
+        path = path.resolve()
+        if path in found or not path.is_file():
+            return
+        found.append(path)
+        if depth == 0:
+            return
+
+        def strings(x: Any) -> list[str]:
+            if isinstance(x, str):
+                return [x]
+            if isinstance(x, dict):
+                return [s for v in x.values() for s in strings(v)]
+            if isinstance(x, list):
+                return [s for v in x for s in strings(v)]
+            return []
+
+        for ref in strings(read_toml(path)):
+            if ref.endswith(".toml"):
+                visit(path.parent / ref, depth - 1)
+
+    for p in (cfg.source, cfg.scenario, cfg.actuation, cfg.observer_config, cfg.observer_flotor):
+        visit(Path(p), 3)
+    return found
+
+
+def _long_check_text(
+    rec: dict[str, Any] | None, note: str, quick: bool
+) -> tuple[tuple[tuple[str, str], ...], str]:
+    """The long checks' table rows and the text above them (what ran, when, or why nothing did)."""
+    if rec is not None:
+        rows = tuple((k, v if isinstance(v, str) else json.dumps(v)) for k, v in rec["checks"].items())
+        return rows, (
+            f"Long checks of the C ({_LONG_CHECKS}), as last recorded by make bench in {_RECORD_NAME} "
+            f"({note}); this stage does not run them."
+        )
+    return (), (
+        f"Long checks of the C ({_LONG_CHECKS}): this build did not run them ({note}"
+        + ("; a quick build skips them in any case" if quick else "")
+        + "). The stage does not run them: the sanitizer builds of the generated C alone take minutes. "
+        f"`make bench` runs them and records them in {_RECORD_NAME}, which this section then reports. "
+        "cppcheck and clang -Weverything on the hand-written C run with the slow tests (`make test-slow`)."
+    )
+
+
+def _long_check_summary(rec: dict[str, Any] | None, note: str, quick: bool) -> str:
+    """One line on the long checks for the section's summary."""
+    if rec is None:
+        return (
+            "Long checks (sanitizers, valgrind, clang, Cortex-M4F build): not run in this build "
+            "(`make bench` runs them)."
+        )
+    checks = rec["checks"]
+    failed = [k for k, v in checks.items() if isinstance(v, str) and v.startswith("FAILED")]
+    skipped = [k for k, v in checks.items() if isinstance(v, str) and v.startswith("skipped")]
+    return (
+        f"Long checks as recorded by make bench ({note}): {len(checks) - len(failed) - len(skipped)} of "
+        f"{len(checks)} clean"
+        + (f", FAILED: {', '.join(failed)}" if failed else "")
+        + (f", skipped (tool missing): {', '.join(skipped)}" if skipped else "")
+        + "."
+    )
+
+
 def run_stage(cfg: Any, models: Any, out: Path, man: dict[str, Any], quick: bool, command: str) -> Path:
     """Check and measure the generated code in ``out``; write ``out/section.json``; return its path.
 
@@ -309,6 +395,7 @@ def run_stage(cfg: Any, models: Any, out: Path, man: dict[str, Any], quick: bool
     """
     from workbench.codegen.build import arm_size
     from workbench.codegen.timing import measure_speed, parameter_cost
+    from workbench.core.resources import describe_path
     from workbench.core.tolerances import EXACT_REL
     from workbench.report.section import Block, Claim, Section, input_hashes, write_section
 
@@ -330,17 +417,20 @@ def run_stage(cfg: Any, models: Any, out: Path, man: dict[str, Any], quick: bool
 
     ctrl = models.controller
     sig = ", ".join(f"{n} ({k})" for n, k in ctrl.signal_names)
-    intro = (
-        f"Configuration {cfg.source.name}: controller {ctrl.name} at {models.rate_hz:g} Hz, state of "
-        f"{ctrl.n_state} numbers. One call of maglev_step takes the measured position and attitude and the "
-        "wrench applied over the last interval and returns the commanded wrench, the six coil currents "
-        f"(clipped to their limits), the next state, fault bits and the signals {sig}. maglev_observer is "
-        "the force/torque estimator alone; maglev_rls one recursive-least-squares update in square-root "
-        "form (it carries a square root of the covariance: the covariance form has no finite single-"
-        "precision error bound on some samples with the 1e6 prior, because S = lam I + A P A^T cancels). "
-        "The functions are CasADi SX (RLS: MX calling SX rotations) after common-subexpression "
-        "elimination, generated as C99 with caller-provided work memory, no allocation and no mutable "
-        "global state; the C API is mlv_init/mlv_step/mlv_reset (maglev_controller.h)."
+    intro = "\n\n".join(
+        (
+            f"Configuration {describe_path(cfg.source)}: controller {ctrl.name} at {models.rate_hz:g} Hz, "
+            f"state of {ctrl.n_state} numbers. One call of maglev_step takes the measured position and "
+            "attitude and the wrench applied over the last interval. It returns the commanded wrench, the "
+            f"six coil currents (clipped to their limits), the next state, fault bits and the signals {sig}.",
+            "maglev_observer is the force/torque estimator alone; maglev_rls one recursive-least-squares "
+            "update in square-root form. It carries a square root of the covariance because the covariance "
+            "form has no finite single-precision error bound on some samples with the diffuse prior "
+            "(S = lam I + A P A^T cancels).",
+            "The functions are CasADi SX (RLS: MX calling SX rotations) after common-subexpression "
+            "elimination, generated as C99 with caller-provided work memory, no allocation and no mutable "
+            "global state; the C API is mlv_init/mlv_step/mlv_reset (maglev_controller.h).",
+        )
     )
     funcs = man["functions"]
     size_rows = []
@@ -355,7 +445,9 @@ def run_stage(cfg: Any, models: Any, out: Path, man: dict[str, Any], quick: bool
             f"text {arm['text']} B, data {arm['data']} B, bss {arm['bss']} B, largest stack frame "
             f"{arm['max_stack_frame']} B" + (f" (from {rec_note})" if arm.get("from_record") else "")
             if arm
-            else "not built (quick run, or arm-none-eabi-gcc missing)"
+            else "not built in this run ("
+            + ("quick run" if quick else "arm-none-eabi-gcc not installed; make deps installs it")
+            + ")"
         )
         + "."
     )
@@ -416,20 +508,17 @@ def run_stage(cfg: Any, models: Any, out: Path, man: dict[str, Any], quick: bool
         f"NumPy step ({speed['numpy_kind']}) {speed['numpy_us']:.0f} us. C times are the fastest chunk of "
         "100 steps (the machine's own speed; the mean over all steps includes the time other processes held "
         "the core on this shared machine). Instructions: valgrind --tool=callgrind inside mlv_step. "
-        f"Issue #6 target: at most {STEP_TARGET_US:g} us per step."
+        f"Target: at most {STEP_TARGET_US:g} us per step (C double, portable build): "
+        f"{'met' if d <= STEP_TARGET_US else 'NOT met'} ({d:.3f} us)."
     )
     best = min(t["min_us"] for t in speed["c"].values())
     met = d <= STEP_TARGET_US
-    if rec is not None:
-        check_rows = tuple((k, v if isinstance(v, str) else json.dumps(v)) for k, v in rec["checks"].items())
-        check_text = f"Long checks as last recorded ({rec_note})."
-    else:
-        check_rows = ()
-        check_text = f"Long checks (sanitizers, valgrind, clang, ARM): {rec_note}."
+    check_rows, check_text = _long_check_text(rec, rec_note, quick)
+    period_us = 1e6 / models.rate_hz
     measured = (
         f"full step (RCC + observers + coil map) {d:.2f} us in C double (gcc -O2), {best:.2f} us tuned: "
-        f"{100 * d / 2000:.3f} % of the 2 ms period ({2000 / d:.0f}x inside); issue target "
-        f"{STEP_TARGET_US:g} us {'met' if met else 'not met'} by the portable build"
+        f"{100 * d / period_us:.3f} % of the {period_us / 1e3:g} ms period ({period_us / d:.0f}x inside); "
+        f"target {STEP_TARGET_US:g} us {'met' if met else 'not met'} by the portable build"
     )
     claim = Claim(
         CLAIM,
@@ -478,7 +567,19 @@ def run_stage(cfg: Any, models: Any, out: Path, man: dict[str, Any], quick: bool
         Block("text", check_text),
         *((Block("table", "Long checks", ("check", "result"), check_rows),) if check_rows else ()),
     )
-    inputs = input_hashes([cfg.source, cfg.scenario])
+    inputs = input_hashes(_configuration_files(cfg))
+    n_sil = len(sil_rows)
+    n_sil_ok = sum(r[-1] == "yes" for r in sil_rows)
+    summary = "\n".join(
+        (
+            f"One full control step ({ctrl.name}: observers, law and coil map) takes {d:.2f} us in the "
+            f"generated C (double, gcc -O2), {100 * d / period_us:.3f} % of the {period_us / 1e3:g} ms "
+            f"period; target at most {STEP_TARGET_US:g} us: {'met' if met else 'NOT met'}.",
+            f"Software in the loop: {n_sil_ok} of {n_sil} comparisons with the symbolic model within their "
+            f"criterion ({sil['n']:,} inputs each, double and single precision).",
+            _long_check_summary(rec, rec_note, quick),
+        )
+    )
     log.info("codegen stage: SIL %.1f s, total %.1f s", t_sil, time.perf_counter() - t0)
     return write_section(
         out,
@@ -490,5 +591,6 @@ def run_stage(cfg: Any, models: Any, out: Path, man: dict[str, Any], quick: bool
             blocks,
             (claim,),
             quick,
+            summary,
         ),
     )

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -16,13 +17,67 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from workbench.core.model_files import read_toml
+from workbench.core.resources import describe_path
 from workbench.core.units import CM, G_M2
+from workbench.model.environment import HandShaking
 from workbench.model.sensor import SKEW_OFFSETS_S
-from workbench.report.section import Block, Section, input_hashes, write_section
+from workbench.report.section import Block, Section, file_sha256, input_hashes, write_section
 from workbench.simulation.scenario import load_scenario
 from workbench.simulation.simulate import SimulationResult
 
 __all__ = ["flotor_section"]
+
+
+def _referenced_files(scenario_path: Path) -> tuple[Path | None, Path | None]:
+    """The flotor file and the sensor-model file a scenario names (``None`` when it names none)."""
+    t = read_toml(scenario_path)
+    base = scenario_path.resolve().parent
+    flotor = t.get("scenario", {}).get("flotor")
+    sensor = t.get("sensor", {}).get("model") if isinstance(t.get("sensor"), dict) else None
+    return (
+        (base / flotor).resolve() if isinstance(flotor, str) else None,
+        (base / sensor).resolve() if isinstance(sensor, str) else None,
+    )
+
+
+def _set_up_text(scn: Any, flotor_path: Path | None, sensor_path: Path | None) -> str:
+    """The section's text: plant, integration, sensor effects and the flight, all from the scenario."""
+    sen = scn.sensor
+    effects = [
+        f"white noise ({sen.position_noise_m * 1e6:.3g} um, {sen.attitude_noise_rad * 1e6:.3g} urad per axis)"
+    ]
+    if sen.position_quantum_m or sen.attitude_quantum_rad:
+        effects.append(
+            f"quantisation ({sen.position_quantum_m * 1e6:.3g} um, {sen.attitude_quantum_rad * 1e6:.3g} urad)"
+        )
+    else:
+        effects.append("no quantisation")
+    if sen.ad_skew:
+        effects.append("the multiplexed A/D skew of Section 2.4.2")
+    plant = f"{scn.flotor.name}" + (f" from {describe_path(flotor_path)}" if flotor_path else "")
+    sensor = f" ({describe_path(sensor_path)})" if sensor_path else ""
+    shaking = [e for e in scn.environment if isinstance(e, HandShaking)]
+    flight = (
+        "The baseline PID controller about the flotor frame (with gravity feedforward from its own model) "
+        "holds the flotor"
+        + (
+            " while a hand shakes it "
+            + " and ".join(f"between {e.start_s:g} s and {e.stop_s:g} s" for e in shaking)
+            if shaking
+            else ""
+        )
+        + "."
+    )
+    return (
+        f"The plant is {plant}, integrated by RK4 in {scn.substeps} substeps between "
+        f"{scn.rate_hz:g} Hz control updates with a zero-order hold"
+        + (", one sample of computation delay" if scn.computation_delay else "")
+        + f". The pose sensor{sensor} adds "
+        + ", ".join(effects)
+        + ".\n\n"
+        + flight
+    )
 
 
 def flotor_section(result_path: Path, scenario_path: Path, out_dir: Path) -> Section:
@@ -71,13 +126,25 @@ def flotor_section(result_path: Path, scenario_path: Path, out_dir: Path) -> Sec
         ("max |position| in the second half", f"{np.abs(s['position'][half:]).max() * 1e3:.4f} mm"),
     )
     act_path = scenario_path.resolve().parents[1] / "actuation.toml"
-    inputs = input_hashes([scenario_path, result_path, *([act_path] if act_path.is_file() else [])])
+    flotor_path, sensor_path = _referenced_files(scenario_path)
+    inputs = input_hashes(
+        [scenario_path, *([flotor_path] if flotor_path else []), *([sensor_path] if sensor_path else [])]
+    )
+    # the simulation result lies in the build directory (the parent of out_dir): named relative to it
+    try:
+        result_name = str(result_path.resolve().relative_to(out_dir.resolve().parent))
+    except ValueError:
+        result_name = describe_path(result_path)
+    inputs[result_name] = file_sha256(result_path)
+    inputs.update(input_hashes([act_path] if act_path.is_file() else []))
+    peak_currents = None
     if act_path.is_file():
         from workbench.model.actuation import load_actuation
 
         act = load_actuation(act_path)
         hover = act.currents(np.concatenate([[0, 0, f.mass * 9.81], np.cross(f.mass * f.com, [0, 0, 9.81])]))
         peak = np.abs(np.array([act.currents(w) for w in s["wrench_applied"]])).max(axis=0)
+        peak_currents = peak
         rows += (
             ("coil map (six flat coils, 2.4.1)", f"condition number {act.condition_number:.3g}"),
             ("hover currents", f"{np.round(hover, 3).tolist()} A"),
@@ -86,17 +153,27 @@ def flotor_section(result_path: Path, scenario_path: Path, out_dir: Path) -> Sec
                 f"{np.round(peak, 3).tolist()} A (limits {act.current_limits.tolist()} A)",
             ),
         )
-    text = (
-        "The plant is the Table 2.2 flotor, integrated by RK4 between 500 Hz control updates with a "
-        "zero-order hold; the pose sensor adds white noise, 16-bit quantisation and the multiplexed A/D "
-        "skew of Section 2.4.2. The baseline PID controller about the flotor frame (with gravity "
-        "feedforward from its own model) holds the flotor while a hand shakes it between 4 s and 7 s."
+    text = _set_up_text(scn, flotor_path, sensor_path)
+    shaking = [e for e in scn.environment if isinstance(e, HandShaking)]
+    summary = (
+        f"PID flight of the simulated flotor ({f.mass:.4g} kg, {f.name}) at {scn.rate_hz:g} Hz with the "
+        f"sensor's noise{' and A/D skew' if sen.ad_skew else ''}"
+        + "".join(f", shaken by hand {e.start_s:g}-{e.stop_s:g} s" for e in shaking)
+        + f": largest |position| in the second half of the {float(t[-1]):.3g} s run "
+        f"{float(np.abs(s['position'][half:]).max()) * 1e3:.3g} mm"
+        + (
+            f"; peak coil current {float(peak_currents.max()):.3g} A (limit "
+            f"{float(np.max(act.current_limits)):g} A)."
+            if peak_currents is not None
+            else "."
+        )
     )
     section = Section(
         key="flotor",
         title="The simulated flotor",
         command=f"workbench simulate {scenario_path} && python -m workbench.studies.flotor",
         inputs=inputs,
+        summary=summary,
         blocks=(
             Block("text", text),
             Block("table", "Model and run", ("item", "value"), rows),

@@ -12,8 +12,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from workbench.report.section import Block, Claim, Section, file_sha256, write_section
-from workbench.verification.proof_runner import ProofResult
+from workbench.core.resources import ResourceError, proofs_dir
+from workbench.report.section import Block, Claim, Section, file_sha256, input_hashes, write_section
+from workbench.verification.proof_runner import OBSERVERS_TOML, ProofResult
 
 __all__ = ["CLAIM_1DOF", "CLAIM_FORCE", "verify_section"]
 
@@ -124,6 +125,33 @@ def _claims(results: Mapping[str, ProofResult]) -> list[Claim]:
     return claims
 
 
+def _proof_files(results: Mapping[str, ProofResult]) -> list[Path]:
+    """The built-in proof files (``proofs/<name>.py``) behind the results, those that exist, sorted."""
+    try:
+        root = proofs_dir()
+    except ResourceError:
+        return []
+    return [root / f"{n}.py" for n in sorted(results) if (root / f"{n}.py").is_file()]
+
+
+def _summary(results: Mapping[str, ProofResult], claims: tuple[Claim, ...]) -> str:
+    """The section's key result: obligations per verdict and the verdicts on the thesis's claims."""
+    obligations = [o for r in results.values() for o in r.obligations]
+    counts = {v: sum(o.verdict == v for o in obligations) for v in ("proved", "refuted", "numerical", "open")}
+    words = {
+        "proved": "proved (certificate passed the solver-independent check)",
+        "refuted": "refuted (exact counterexample)",
+        "numerical": "numerical evidence only",
+        "open": "open",
+    }
+    head = (
+        f"{len(obligations)} obligations in {len(results)} proof file{'s' if len(results) != 1 else ''}: "
+        + ", ".join(f"{n} {words[v]}" for v, n in counts.items() if n)
+        + "."
+    )
+    return "\n".join([head, *(f"{c.claim}: {c.verdict}." for c in claims)])
+
+
 def verify_section(out_dir: Path, results: Mapping[str, ProofResult], command: str) -> Path:
     """Write the report section ``proofs`` (``out_dir/section.json``) for the given results.
 
@@ -142,12 +170,11 @@ def verify_section(out_dir: Path, results: Mapping[str, ProofResult], command: s
         The section file.
     """
     out_dir = Path(out_dir)
-    rows, inputs = [], {}
+    rows = []
     for name in sorted(results):
         r = results[name]
         cert = out_dir / f"{name}.json"
         digest = file_sha256(cert) if cert.is_file() else "missing"
-        inputs[cert.name] = digest
         for o in r.obligations:
             rows.append((name, o.name, o.verdict, _short(o.key_numbers), o.certificate, digest))
     times = tuple(
@@ -155,6 +182,7 @@ def verify_section(out_dir: Path, results: Mapping[str, ProofResult], command: s
         for n, r in sorted(results.items())
     )
     notes = [f"{n}: {t}" for n, r in sorted(results.items()) for t in r.notes]
+    claims = tuple(_claims(results))
     text = (
         "Each obligation of Chapter 4 is a proof file in proofs/. 'proved' means a certificate passed a "
         "check that "
@@ -172,7 +200,8 @@ def verify_section(out_dir: Path, results: Mapping[str, ProofResult], command: s
         "proofs",
         "Stability proofs (Chapter 4)",
         command,
-        inputs=inputs,
+        inputs=input_hashes([*_proof_files(results), OBSERVERS_TOML]),
+        summary=_summary(results, claims),
         blocks=(
             Block("text", text),
             Block(
@@ -184,6 +213,6 @@ def verify_section(out_dir: Path, results: Mapping[str, ProofResult], command: s
             Block("table", "Time per proof (s)", ("proof", "build", "solve", "wall"), times),
             Block("text", "\n\n".join(notes)),
         ),
-        claims=tuple(_claims(results)),
+        claims=claims,
     )
     return write_section(out_dir, section)

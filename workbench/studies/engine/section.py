@@ -51,6 +51,7 @@ __all__ = [
     "EngineMeasurements",
     "EngineSettings",
     "build_section",
+    "engine_summary",
     "measure",
     "run_stage",
     "settings_for",
@@ -234,7 +235,39 @@ def _suite_text(m: EngineMeasurements) -> str:
         )
     elif rows:
         parts.append(f"Drake's columns are empty: {rows[0].drake_note}.")
-    return " ".join(parts)
+    return "\n\n".join(parts)
+
+
+def engine_summary(m: EngineMeasurements) -> str:
+    """The section's key result in a few lines: levels proved on the reference suite and how close to the
+    exact ones, the time against Drake, and the Van der Pol certified fraction (all from ``m``)."""
+    lines: list[str] = []
+    rows = m.suite
+    if not m.suite_found:
+        lines.append("The literature reference suite is not in this installation; it was not run.")
+    elif rows:
+        ok = [r for r in rows if r.validated]
+        fr = [r.ours / r.exact for r in ok if r.exact > 0]
+        line = f"Reference suite: {len(ok)} of {len(rows)} published region-of-attraction levels proved"
+        if fr:
+            above = [r.problem for r in ok if r.ours > r.exact * (1 + r.agreement)]
+            line += f", ours / exact level in [{_fmt(min(fr), '.6f')}, {_fmt(max(fr), '.6f')}]" + (
+                f", above the exact level on {', '.join(above)}" if above else ", never above it"
+            )
+        lines.append(line + ".")
+        ratios = [r.ratio for r in rows if math.isfinite(r.ratio)]
+        lines.append(
+            f"Time ours / {m.drake or 'Drake'}, same process: median {statistics.median(ratios):.2f}."
+            if ratios
+            else f"No comparison with Drake: {rows[0].drake_note}."
+        )
+    v = m.vdp
+    if v.validated and v.size is not None and math.isfinite(m.limit_cycle_area):
+        lines.append(
+            f"Reversed Van der Pol: the V of degree {v.path.rsplit(' ', 1)[-1]} found by the V-s iteration "
+            f"certifies {100 * v.size.value / m.limit_cycle_area:.1f} % of the area inside the limit cycle."
+        )
+    return "\n".join(lines)
 
 
 def _figure_texts(m: EngineMeasurements) -> tuple[str, str, str]:
@@ -375,7 +408,9 @@ def build_section(
         Block("text", _scaling_text(m)),
         Block("table", "Scaling family: default region_of_attraction and Drake per size", scols, srows),
     )
-    return Section(KEY, TITLE, command, inputs=inputs, blocks=blocks, quick=settings.quick)
+    return Section(
+        KEY, TITLE, command, inputs=inputs, blocks=blocks, quick=settings.quick, summary=engine_summary(m)
+    )
 
 
 def stage_inputs(root: str | Path = ".") -> dict[str, str]:

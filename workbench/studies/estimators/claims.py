@@ -15,7 +15,7 @@ from workbench.studies.estimators.contact_band_design import (
     validation_pass,
 )
 from workbench.studies.estimators.runs import CB, IC, IC_THESIS, ND_RAW, TUNED_OC
-from workbench.studies.estimators.scores import CORRECTED
+from workbench.studies.estimators.scores import CORRECTED, REDUCTION_TARGET
 
 __all__ = [
     "study_claims",
@@ -116,62 +116,67 @@ def velocity_limits(result: Mapping[str, Any]) -> dict[str, Any]:
         if margins
         else ""
     )
-    text = (
-        "10x cut reached: "
-        + (", ".join(passes) if passes else "none")
-        + ". Not reached: "
-        + (", ".join(fails) if fails else "none")
-        + ". All four velocity criteria (both cuts >= 10x; both noise floors below raw and below filtered "
-        "differentiation) are met by: "
-        + (", ".join(met) if met else "none")
-        + ". The contact-band observer (workbench.estimation.contact_band_observer, [contact_band] of models/"
-        "observers.toml; not in the thesis) is a steady-state Kalman filter in which the environment wrench "
-        "is a constant part (a random walk: the integrator that removes the bias under a constant wrench) "
-        "plus white noise through a Butterworth low-pass of order "
+    target = f"{REDUCTION_TARGET:g}x"
+    paragraphs = [
+        f"Velocity-error cuts against the {target} target, thesis sensor (linear, angular):\n"
+        + "\n".join(
+            f"- {n}: "
+            + ", ".join(
+                f"{acc['corrected'][n][f'{key}_error_reduction']:.1f}x"
+                + ("" if acc["corrected"][n][f"{key}_pass_10x"] else " (short)")
+                for key in ("velocity", "omega")
+            )
+            for n in CORRECTED
+        ),
+        f"All four velocity criteria (both cuts >= {target}; both noise floors below raw and below filtered "
+        "differentiation) are met by: " + (", ".join(met) if met else "none") + ".",
+        "The contact-band observer (workbench.estimation.contact_band_observer, [contact_band] of models/"
+        "observers.toml; not in the thesis) is a steady-state Kalman filter. Its environment wrench is a "
+        "constant part (a random walk: the integrator that removes the bias under a constant wrench) plus "
+        "white noise through a Butterworth low-pass of order "
         f"{cbc['order']} at {cbc['cutoff_hz']:g} Hz (the task's band is {task['f_low_hz']:g}-"
-        f"{task['f_high_hz']:g} Hz): it knows the contact's band, "
-        "which the thesis's estimator does not, and its velocity is corrected by its own wrench estimate "
-        "(input correction in one observer). Its linear "
-        f"design assumes {cbc['force_rms_N']:g} N RMS (the task declares {task['force_rms_N']:g} N) and a "
-        "constant part walking at "
-        f"{cbc['force_walk_N_per_sqrt_s']:g} N/sqrt(s), and reaches {cb['velocity_error_reduction']:.1f}x "
-        f"with a noise floor {cb['velocity_noise_vs_filtered_diff']:.2f} of the filtered difference's; its "
-        f"angular design assumes {cbc['torque_rms_N_m']:g} N m (the task declares "
-        f"{task['torque_rms_N_m']:g} N m{task_txt}) and a "
-        "walk of "
-        f"{cbc['torque_walk_N_m_per_sqrt_s']:g} N m/sqrt(s), and "
-        f"reaches {cb['omega_error_reduction']:.1f}x with a noise floor "
-        f"{cb['omega_noise_vs_filtered_diff']:.2f} of the filtered difference's. The band RMS and walk of "
-        "each part are the values of the design scan that keep the largest worst-case margin on the three "
-        "criteria over the design logs (seed offsets "
+        f"{task['f_high_hz']:g} Hz). It knows the contact's band, which the thesis's estimator does not, and "
+        "its velocity is corrected by its own wrench estimate (input correction in one observer).",
+        "Its design, per part:\n"
+        f"- linear: assumes {cbc['force_rms_N']:g} N RMS (the task declares {task['force_rms_N']:g} N) and a "
+        f"constant part walking at {cbc['force_walk_N_per_sqrt_s']:g} N/sqrt(s); reaches "
+        f"{cb['velocity_error_reduction']:.1f}x with a noise floor "
+        f"{cb['velocity_noise_vs_filtered_diff']:.2f} of the filtered difference's;\n"
+        f"- angular: assumes {cbc['torque_rms_N_m']:g} N m (the task declares {task['torque_rms_N_m']:g} N m"
+        f"{task_txt}) and a walk of {cbc['torque_walk_N_m_per_sqrt_s']:g} N m/sqrt(s); reaches "
+        f"{cb['omega_error_reduction']:.1f}x with a noise floor {cb['omega_noise_vs_filtered_diff']:.2f} of "
+        "the filtered difference's.",
+        "The band RMS and walk of each part are the values of the design scan that keep the largest "
+        "worst-case margin on the three criteria over the design logs (seed offsets "
         + ", ".join(str(o) for o in DESIGN_SEED_OFFSETS)
         + "; scan table"
         + scan_check
-        + "), so the figures above, on the study's own log (offset 0), are in-sample. "
-        + seed_txt
-        + margin_txt
-        + "Why the thesis-structure observers stop short: the position noise "
-        f"({result['sensor_models']['thesis']['position_noise_m'] * 1e6:.3g} um per axis): at rest the "
-        "corrected "
-        f"velocities already carry {ic['velocity_noise_m_s'] * 1e3:.2f} mm/s (input-corrected) and "
-        f"{tuned['velocity_noise_m_s'] * 1e3:.2f} mm/s (tuned output-corrected) of noise, against the "
-        f"{table['observer']['velocity_rms_contact_m_s'] * 1e3:.1f} mm/s error of the uncorrected observer "
-        "under contact. Output correction is x_hat', a second-order filtered derivative of the position "
-        "whose error to the contact force is s/(m s^2 + kv s + kp): lowering kv cuts the noise and raises "
-        "that error; the best pair (the tuned row, found by search) still stops short. Input correction "
-        "cannot filter the noise below the first observer's bandwidth (the force estimate feeds the noise's "
-        "apparent acceleration into the second observer), so its noise floor is set by the first observer, "
-        "and the designed second observer (kp2/kv2 large, cut ~ kp2/(kv2 omega)) trades the remaining error "
-        "against that floor. A Kalman filter with a random-walk wrench does no better (its row): without the "
-        "band it must keep a wide bandwidth. The uncorrected error grows with the contact force (it is "
-        f"about kv f/(m kp) = {task['bias_m_s_per_N']:.3f} (m/s)/N) while the corrected errors are set by "
-        "the noise, so every cut scales with the contact's amplitude: the 10x figure is a statement about "
-        "this task and sensor. "
+        + "). The figures above, on the study's own log (offset 0), are therefore in-sample.",
+        (seed_txt + margin_txt).strip(),
+        "Why the thesis-structure observers stop short:\n"
+        f"- position noise ({result['sensor_models']['thesis']['position_noise_m'] * 1e6:.3g} um per axis): "
+        f"at rest the corrected velocities already carry {ic['velocity_noise_m_s'] * 1e3:.2f} mm/s "
+        f"(input-corrected) and {tuned['velocity_noise_m_s'] * 1e3:.2f} mm/s (tuned output-corrected) of "
+        f"noise, against the {table['observer']['velocity_rms_contact_m_s'] * 1e3:.1f} mm/s error of the "
+        "uncorrected observer under contact;\n"
+        "- output correction is x_hat', a second-order filtered derivative of the position whose error to "
+        "the contact force is s/(m s^2 + kv s + kp): lowering kv cuts the noise and raises that error; the "
+        "best pair (the tuned row, found by search) still stops short.",
+        "Input correction cannot filter the noise below the first observer's bandwidth: the force estimate "
+        "feeds the noise's apparent acceleration into the second observer, so its noise floor is set by the "
+        "first observer. The designed second observer (kp2/kv2 large, cut ~ kp2/(kv2 omega)) trades the "
+        "remaining error against that floor. A Kalman filter with a random-walk wrench does no better (its "
+        "row): without the band it must keep a wide bandwidth.",
+        "The uncorrected error grows with the contact force (it is about kv f/(m kp) = "
+        f"{task['bias_m_s_per_N']:.3f} (m/s)/N) while the corrected errors are set by the noise, so every "
+        f"cut scales with the contact's amplitude: the {target} figure is a statement about this task and "
+        "sensor. "
         + sixteen_txt
         + f"With this sensor's small attitude noise ({att_noise_urad:.2g} urad) raw differentiation of the "
         "attitude is itself "
-        f"accurate under contact ({table[ND_RAW]['omega_rms_contact_rad_s'] * 1e3:.2f} mrad/s RMS error)."
-    )
+        f"accurate under contact ({table[ND_RAW]['omega_rms_contact_rad_s'] * 1e3:.2f} mrad/s RMS error).",
+    ]
+    text = "\n\n".join(p for p in paragraphs if p)
     return {"fails": fails, "passes": passes, "text": text}
 
 
@@ -249,7 +254,8 @@ def study_claims(result: Mapping[str, Any]) -> list[Claim]:
         Claim(
             "Force estimator poles at -200 +- 100i",
             "s = -200 +- 100i (Section 3.5)",
-            f"{', '.join(poles)} (from the derived error system, m = 0.5 kg, kp = 25000 N/m, kv = 200 N s/m)",
+            f"{', '.join(poles)} (from the derived error system, m = {result['config']['mass_kg']:g} kg, "
+            f"kp = {result['config']['gains'][0]:g} N/m, kv = {result['config']['gains'][1]:g} N s/m)",
             "confirmed" if force_ok else "refuted",
             "roots of m s^2 + kv s + kp from the linearised derived error system",
         ),
@@ -260,11 +266,12 @@ def study_claims(result: Mapping[str, Any]) -> list[Claim]:
             f"rad/s, zeta {a['torque_damping_ratio']:.3f}) vs -200 +- 100i (wn "
             f"{a['force_natural_freq_rad_s']:.1f} rad/s, zeta {a['force_damping_ratio']:.3f})",
             "confirmed" if a["same_poles_claim_holds"] else "refuted",
-            "the natural frequencies agree to 0.6 % but the damping does not: the small-angle error system "
-            "is "
+            "the natural frequencies agree to "
+            f"{abs(a['torque_natural_freq_rad_s'] / a['force_natural_freq_rad_s'] - 1):.1%} but the damping "
+            "does not: the small-angle error system is "
             "J e'' + (kv/2) e' + kp/(4J) e = J tau/2, so the position poles need kv = "
             f"{same['kv_torque_N_m_s']:.3g} N m s (and kp = {same['kp_torque_N_m_kg_m2']:.3g} "
-            "kg^2 m^4 s^-2), not 0.45",
+            f"kg^2 m^4 s^-2), not {result['config']['gains'][3]:g}",
         ),
         Claim(
             "Largest measurable torque kp/2",

@@ -1,5 +1,6 @@
 """Scoring the estimators against the simulator's truth: settling time, steady-state error, noise floors,
-velocity errors, the per-sensor table of every estimator and the acceptance of issue #4 drawn from it.
+velocity errors, the per-sensor table of every estimator and the acceptance against the estimator targets
+drawn from it.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ __all__ = [
     "velocity_scores",
 ]
 
-#: Velocity-error cut over the uncorrected observer asked of the corrected observers (issue #4).
+#: Velocity-error cut over the uncorrected observer asked of the corrected observers (the velocity target).
 REDUCTION_TARGET = 10.0
 
 
@@ -123,7 +124,8 @@ CORRECTED = ("output-corrected (5.92/5.93)", TUNED_OC, IC, IC_THESIS, CB)
 
 
 def acceptance(rows: Mapping[str, Mapping[str, Any]]) -> dict[str, Any]:
-    """The issue's criteria from one sensor's table (cuts: against the thesis-gain uncorrected observer)."""
+    """The estimator targets' criteria from one sensor's table (cuts: against the thesis-gain uncorrected
+    observer)."""
     obs = rows["observer"]
     unc_v, unc_w = obs["velocity_rms_contact_m_s"], obs["omega_rms_contact_rad_s"]
     nd = rows[ND]

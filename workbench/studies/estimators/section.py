@@ -18,7 +18,7 @@ from workbench.studies.estimators.contact_band_design import (
     ROBUST_ROWS,
     VALIDATION_SEED_OFFSETS,
 )
-from workbench.studies.estimators.runs import CB, MODELS, SCENARIO_NAMES, SCENARIOS, SENSOR_FILES
+from workbench.studies.estimators.runs import CB, MODELS, SCENARIO_NAMES, SCENARIOS, SENSOR_FILES, SKIP_S
 from workbench.studies.estimators.scores import CORRECTED, REDUCTION_TARGET
 
 __all__ = [
@@ -26,7 +26,18 @@ __all__ = [
     "acceptance_rows",
     "estimator_table_markdown",
     "study_section",
+    "study_summary",
 ]
+
+
+def _quantisation(sensor: Mapping[str, Any]) -> str:
+    """The sensor's quantisation in words (``no quantisation`` or the steps in um and urad)."""
+    if not sensor["position_quantum_m"] and not sensor["attitude_quantum_rad"]:
+        return "no quantisation"
+    return (
+        f"quantised in steps of {sensor['position_quantum_m'] * 1e6:.3g} um and "
+        f"{sensor['attitude_quantum_rad'] * 1e6:.3g} urad"
+    )
 
 
 def _fmt(v: Any) -> str:
@@ -134,7 +145,7 @@ def estimator_table_markdown(result: Mapping[str, Any]) -> str:
     lines = ["## Derived vs printed error systems", ""]
     lines += [f"- {r[0]} {r[1]}: **{r[2]}**: derived - printed = {r[3]}; {r[4]}" for r in _difference_rows(a)]
     lines += ["", "## Small-angle poles", ""]
-    lines += [f"- {r[0]}: {r[1]}" for r in _pole_rows(a)]
+    lines += [f"- {r[0]}: {r[1]}" for r in _pole_rows(a, result["config"]["gains"])]
     lines += ["", "## Parameter error (3.4)", ""]
     for p in result["parameter_error"]:
         lines.append(
@@ -168,7 +179,8 @@ def _difference_rows(analysis: Mapping[str, Any]) -> list[tuple[str, str, str, s
     return [(eq, ", ".join(v[0]) + "'", term, v[1], v[2]) for (eq, term), v in rows.items()]
 
 
-def _pole_rows(a: Mapping[str, Any]) -> list[tuple[str, str]]:
+def _pole_rows(a: Mapping[str, Any], gains: Any) -> list[tuple[str, str]]:
+    """Rows of the poles table; ``gains`` the thesis's (kp, kv, kp, kv) of :func:`study_section`'s config."""
     same = a["torque_gains_for_same_poles"]
     return [
         (
@@ -184,15 +196,56 @@ def _pole_rows(a: Mapping[str, Any]) -> list[tuple[str, str]]:
         ("same poles (thesis Section 3.5)", "holds" if a["same_poles_claim_holds"] else "does not hold"),
         (
             "torque gains that would give the position poles",
-            f"kp = {same['kp_torque_N_m_kg_m2']:.4g} kg^2 m^4 s^-2 (thesis 0.16), kv = "
+            f"kp = {same['kp_torque_N_m_kg_m2']:.4g} kg^2 m^4 s^-2 (thesis {gains[2]:g}), kv = "
             f"{same['kv_torque_N_m_s']:.4g} N m s "
-            "(thesis 0.45): J e'' + (kv/2) e' + kp/(4J) e = J tau/2 against m x'' + kv x' + kp x = f",
+            f"(thesis {gains[3]:g}): J e'' + (kv/2) e' + kp/(4J) e = J tau/2 against "
+            "m x'' + kv x' + kp x = f",
         ),
         (
             "predicted velocity-error cut at 4 Hz (transfer functions)",
             ", ".join(f"{k} {v:.1f}x" for k, v in a["predicted_cut_at_4hz"].items()),
         ),
     ]
+
+
+def _pole_text(pole: str) -> str:
+    """A pole as ``-200 + 100i`` (four significant digits) from its ``str(complex)`` form."""
+    c = complex(pole.replace(" ", ""))
+    return f"{c.real:.4g} {'-' if c.imag < 0 else '+'} {abs(c.imag):.4g}i"
+
+
+def study_summary(result: Mapping[str, Any]) -> str:
+    """The section's key result in a few lines: steady-state errors, force poles and who meets the
+    velocity targets with the thesis sensor (all figures from ``result``)."""
+    acc = result["acceptance"][result["main"]]
+    a = result["analysis"]
+    target = f"{REDUCTION_TARGET:g}x"
+    thesis_structure = [n for n in CORRECTED if n != CB]
+    best = max(thesis_structure, key=lambda n: acc["corrected"][n]["velocity_error_reduction"])
+    cut = acc["corrected"][best]
+    met = acc["met_by"]
+    cb = acc["corrected"][CB]
+    lines = [
+        f"Constant-wrench steady-state errors {acc['steady_state_rel_force']:.1e} (force) and "
+        f"{acc['steady_state_rel_torque']:.1e} (torque), target below {ESTIMATE_STEADY_STATE_REL:.0%}; "
+        f"force-estimator poles {', '.join(_pole_text(p) for p in a['force_poles'])} from the derived error "
+        "system.",
+        f"Velocity under contact, thesis sensor: the best thesis-structure observer ({best}) cuts the "
+        f"uncorrected error {cut['velocity_error_reduction']:.1f}x (linear) and "
+        f"{cut['omega_error_reduction']:.1f}x (angular); target {target}.",
+        (
+            f"All four velocity criteria are met only by: {', '.join(met)}"
+            + (
+                f" ({cb['velocity_error_reduction']:.1f}x linear, "
+                f"{cb['omega_error_reduction']:.1f}x angular)."
+                if met == [CB]
+                else "."
+            )
+            if met
+            else "No observer meets all four velocity criteria."
+        ),
+    ]
+    return "\n".join(lines)
 
 
 def study_section(result: Mapping[str, Any], out: Path, quick: bool, elapsed_s: float) -> Section:
@@ -203,40 +256,56 @@ def study_section(result: Mapping[str, Any], out: Path, quick: bool, elapsed_s: 
     sen = result["sensor_models"]
     labels = list(result["acceptance"])
     lim = result["limits"]
-    text = (
+    task = cfg["task"]
+    thesis = sen["thesis"]
+
+    def gain_list(g: Any) -> str:
+        return f"kp = {g[0]:g} N/m, kv = {g[1]:g} N s/m, kp = {g[2]:g} kg^2 m^4 s^-2, kv = {g[3]:g} N m s"
+
+    setup = (
+        "Every estimator runs offline on the same simulator logs (PID hover of the (3.35) simulation body, "
+        "same noise seeds). The sensor is the project's models/sensors/thesis.toml: white noise "
+        f"{thesis['position_noise_m'] * 1e6:.3g} um and {thesis['attitude_noise_rad'] * 1e6:.3g} urad per "
+        f"axis, {_quantisation(thesis)}, A/D skew {'on' if thesis['ad_skew'] else 'off'} (the calibrated "
+        "thesis noise level of the identification stage)."
+    )
+    if "16-bit" in sen:
+        s16 = sen["16-bit"]
+        setup += (
+            " The acceptance table repeats the figures with the first pass's sensor (models/sensors/"
+            f"quantised_16bit.toml: {s16['position_noise_m'] * 1e6:.3g} um, "
+            f"{s16['attitude_noise_rad'] * 1e6:.3g} urad, {_quantisation(s16)}, skew "
+            f"{'on' if s16['ad_skew'] else 'off'}) as a second column."
+        )
+    paragraphs = [
         (
             "QUICK RUN (--quick): thesis sensor only, no Kalman or zero-order-hold rows, no design scan or "
             "extra seeds, three parameter-error cases. Figures are final; the second sensor column is "
-            "missing.\n\n"
+            "missing."
             if quick
             else ""
-        )
-        + "Every estimator runs offline on the same simulator logs (PID hover of the (3.35) simulation body, "
-        "same noise seeds) with the project's sensor model models/sensors/thesis.toml: white noise "
-        f"{sen['thesis']['position_noise_m'] * 1e6:.3g} um and "
-        f"{sen['thesis']['attitude_noise_rad'] * 1e6:.3g} urad per axis, no quantisation, A/D skew on (the "
-        "calibrated thesis noise level of the identification stage). "
-        + (
-            "The acceptance table repeats the figures with the first pass's sensor (models/sensors/"
-            "quantised_16bit.toml: 1 um, 10 urad, 16-bit quantisation, skew) as a second column. "
-            if len(labels) > 1
-            else ""
-        )
-        + f"First observer: the thesis gains kp = {cfg['gains'][0]:g} N/m, kv = {cfg['gains'][1]:g} N s/m, "
-        f"kp = {cfg['gains'][2]:g} kg^2 m^4 s^-2, kv = {cfg['gains'][3]:g} N m s (Section 3.5; the thesis "
-        "labels this kp N m, but J^-1 multiplies it in (3.28), so kp/2 bounds |J tau|, not |tau|). Second "
-        "observer of the "
-        f"input-corrected velocity observer (not in the thesis; designed for the task): kp = "
-        f"{cfg['second'][0]:g} N/m, kv = {cfg['second'][1]:g} N s/m, kp = {cfg['second'][2]:g} "
-        f"kg^2 m^4 s^-2, kv = "
-        f"{cfg['second'][3]:g} N m s. Tuned output-corrected observer (first observer chosen for the task): "
-        f"kp = {cfg['tuned'][0]:g} N/m, kv = {cfg['tuned'][1]:g} N s/m (attitude: thesis gains). Velocity "
-        "cuts are RMS errors under hand shaking (0.4-1.7 s, 0.5-4 Hz, 1 N and 0.01 N m RMS per axis, scored "
-        "from 0.1 s) of the uncorrected thesis-gain observer over those of the corrected one; noise floors "
-        "are standard deviations at rest.\n\n"
+        ),
+        setup,
+        "Observer gains:\n"
+        f"- first observer, the thesis gains (Section 3.5): {gain_list(cfg['gains'])};\n"
+        "- second observer of the input-corrected velocity observer (not in the thesis; designed for the "
+        f"task): {gain_list(cfg['second'])};\n"
+        "- tuned output-corrected observer (first observer chosen for the task): "
+        f"kp = {cfg['tuned'][0]:g} N/m, kv = {cfg['tuned'][1]:g} N s/m (attitude: thesis gains).",
+        "Units of the torque gain: the thesis labels kp in N m, but J^-1 multiplies it in (3.28), so kp/2 "
+        "bounds |J tau|, not |tau|.",
+        "Scoring: velocity cuts are RMS errors under hand shaking "
+        f"({task['start_s']:g}-{task['stop_s']:g} s, {task['f_low_hz']:g}-{task['f_high_hz']:g} Hz, "
+        f"{task['force_rms_N']:g} N and {task['torque_rms_N_m']:g} N m RMS per axis, scored from "
+        f"{SKIP_S:g} s) "
+        "of the uncorrected thesis-gain observer over those of the corrected one. Noise floors are standard "
+        "deviations at rest.",
         f"Result with the thesis sensor: steady-state errors {acc['steady_state_rel_force']:.1e} (force) and "
-        f"{acc['steady_state_rel_torque']:.1e} (torque), below 1 %. " + lim["text"]
-    )
+        f"{acc['steady_state_rel_torque']:.1e} (torque) under a constant wrench, "
+        f"{'below' if acc['steady_state_pass'] else 'NOT below'} {ESTIMATE_STEADY_STATE_REL:.0%}.",
+        lim["text"],
+    ]
+    text = "\n\n".join(p for p in paragraphs if p)
     cols = ("estimator", *TABLE_COLUMNS)
     table_rows = tuple(
         (name, *[_fmt(r.get(c)) for c in TABLE_COLUMNS]) for name, r in result["table"].items()
@@ -250,7 +319,7 @@ def study_section(result: Mapping[str, Any], out: Path, quick: bool, elapsed_s: 
     figs = result["figure_captions"]
     blocks = [
         Block("text", text),
-        Block("table", "Acceptance (issue #4)", acc_cols, tuple(acceptance_rows(result))),
+        Block("table", "Acceptance against the estimator targets", acc_cols, tuple(acceptance_rows(result))),
         *_contact_band_blocks(result),
         Block("table", "Estimator comparison, thesis sensor (same logs, same seeds)", cols, table_rows),
         *[Block("figure", cap, path=name) for name, cap in figs],
@@ -268,7 +337,12 @@ def study_section(result: Mapping[str, Any], out: Path, quick: bool, elapsed_s: 
             "exactly w_obs x e, so the printed form is right only when the observer frame's angular velocity "
             "is parallel to e (e.g. zero). (4.60), the unit sphere, differs in the same two terms.",
         ),
-        Block("table", "Frequency response and small-angle poles", ("item", "value"), tuple(_pole_rows(a))),
+        Block(
+            "table",
+            "Frequency response and small-angle poles",
+            ("item", "value"),
+            tuple(_pole_rows(a, result["config"]["gains"])),
+        ),
         Block(
             "table",
             "Parameter error (Section 3.4), hand shaking, thesis sensor",
@@ -315,6 +389,7 @@ def study_section(result: Mapping[str, Any], out: Path, quick: bool, elapsed_s: 
         blocks=tuple(blocks),
         claims=tuple(result["claims"]),
         quick=quick,
+        summary=study_summary(result),
     )
 
 

@@ -40,8 +40,8 @@ __all__ = [
 
 
 def _task(ctx: Mapping[str, Any]) -> dict[str, float]:
-    """What the hand-shaking scenario declares (RMS per axis, band) and the uncorrected observer's bias per
-    newton of contact force, kv / (m kp) ((3.27) through (5.92))."""
+    """What the hand-shaking scenario declares (RMS per axis, band, contact interval in s) and the
+    uncorrected observer's bias per newton of contact force, kv / (m kp) ((3.27) through (5.92))."""
     (hs,) = [e for e in ctx["scenarios"]["hand_shaking"].environment if hasattr(e, "f_high_hz")]
     g = ctx["cfg"].gains
     return {
@@ -49,6 +49,8 @@ def _task(ctx: Mapping[str, Any]) -> dict[str, float]:
         "torque_rms_N_m": float(hs.rms[3]),
         "f_low_hz": float(hs.f_low_hz),
         "f_high_hz": float(hs.f_high_hz),
+        "start_s": float(hs.start_s),
+        "stop_s": float(hs.stop_s),
         "bias_m_s_per_N": g.kv_force / (ctx["flotor"].mass * g.kp_force),
     }
 
@@ -121,6 +123,7 @@ def run_study(out_dir: str | Path, quick: bool = False) -> dict[str, Any]:
             "second": gains(cfg.second_gains),
             "tuned": gains(ctx["tuned"]),
             "task": _task(ctx),
+            "mass_kg": ctx["flotor"].mass,
             "contact_band": {
                 "order": ctx["contact_band"].order,
                 "cutoff_hz": ctx["contact_band"].cutoff_hz,

@@ -1,5 +1,5 @@
 """One configuration of the identification study: the two-pass experiment with a configuration as the
-plant and its estimates, their errors against the acceptance of issue #3, what each step of the design
+plant and its estimates, their errors against the acceptance criteria, what each step of the design
 contributes, the spread over other noise seeds, and the RLS repeatability (Section 2.5.4).
 """
 

@@ -1,5 +1,5 @@
 """The identification study's files and settings: the built-in scenario, configurations, flotor, coil
-model and Table 2.8, the acceptance of issue #3, the limits and band of the experiment, and the lengths and
+model and Table 2.8, the acceptance criteria, the limits and band of the experiment, and the lengths and
 repeat counts of its runs.
 """
 
@@ -49,7 +49,7 @@ CONFIGURATION_ORDER = (
     "washer_jr3",
 )
 
-#: Acceptance of issue #3: mass (relative), centre of mass (m, Euclidean), inertia entries (relative to the
+#: Acceptance criteria: mass (relative), centre of mass (m, Euclidean), inertia entries (relative to the
 #: entry's magnitude plus an absolute floor, kg m^2), RLS against LS (relative, see :func:`rls_vs_ls`).
 ACCEPTANCE = {
     "mass_rel": 0.01,

@@ -12,8 +12,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from workbench.core.model_files import read_toml
+from workbench.core.units import G_M2
+from workbench.identification import BUTTERWORTH_ORDER, DEFAULT_CUTOFF_HZ, ELLIPTIC_ORDER, FORGETTING_FACTOR
 from workbench.identification.log_format import write_log
+from workbench.model.sensor import SKEW_OFFSETS_S
 from workbench.report.markdown import section_markdown
 from workbench.studies.identification.claims import study_claims
 from workbench.studies.identification.configuration import (
@@ -41,6 +46,8 @@ from workbench.studies.identification.settings import (
     DEFAULT_SCENARIO,
     DEFAULT_TABLE_2_8,
     EXCITATION_BAND_HZ,
+    MOTION_LIMITS,
+    PEAK_SKIP_S,
     PILOT_DURATION_S,
     QUICK_NOISE_S,
     RLS_REPEAT_RUNS,
@@ -48,6 +55,7 @@ from workbench.studies.identification.settings import (
 )
 from workbench.studies.identification.tables import (
     ACCEPTANCE_COLUMNS,
+    CONFIGURATION_TABLES_NOTE,
     acceptance_rows,
     configuration_block,
     excitation_rows,
@@ -68,6 +76,96 @@ def _write_model(path: Path, s: ConfigurationStudy) -> None:
         f"# Identified from a simulated 14 s identification log ({best.method}); true plant: {s.name}.\n"
         f"# Written by workbench.studies.identification; not a source file.\n" + params.to_toml()
     )
+
+
+def _acceptance_words() -> str:
+    """The acceptance criteria of :data:`ACCEPTANCE` in words (mass, centre of mass, inertia, RLS)."""
+    a = ACCEPTANCE
+    return (
+        f"mass within {100 * a['mass_rel']:g} %, centre of mass within {1e3 * a['com_m']:g} mm, every "
+        f"inertia entry within {100 * a['inertia_rel']:g} % of its magnitude plus "
+        f"{a['inertia_abs'] / G_M2:g} g m^2, RLS within {100 * a['rls_rel']:g} % of LS"
+    )
+
+
+def _summary(
+    studies: Sequence[ConfigurationStudy], n_meet: int, bias: dict[str, Any], repeat: dict[str, Any]
+) -> str:
+    """The section's key result: the acceptance over the configurations with the worst LS errors, the RLS
+    repeatability and the shrinkage from unfiltered positions against Table 2.8 (all from the runs)."""
+    errs = [errors(s.ls, s.truth) for s in studies]
+    meas, target = bias["measured_unfiltered"], bias["target_table_2_8"]
+    return "\n".join(
+        (
+            f"{n_meet} of {len(studies)} configurations (Tables 2.2-2.7, simulated with the thesis's noise) "
+            "meet every acceptance criterion; worst LS errors: mass "
+            f"{100 * max(e['mass_rel'] for e in errs):.2f} %, centre of mass "
+            f"{1e3 * max(e['com_m'] for e in errs):.2f} mm, inertia "
+            f"{100 * max(e['inertia_worst_fraction_of_bound'] for e in errs):.0f} % of its bound.",
+            f"RLS (forgetting factor {FORGETTING_FACTOR:g}) repeats to within "
+            f"{100 * repeat['max_deviation']:.3f} % over {len(repeat['seeds'])} noise seeds.",
+            "Unfiltered positions shrink the estimates (2.21): mass ratio "
+            f"{meas['mass_ratio']:.3f}, trace of the inertia {meas['trace_ratio']:.3f} (Table 2.8: "
+            f"{target['mass_ratio']:.3f}, {target['trace_ratio']:.3f}).",
+        )
+    )
+
+
+def _experiment_text(
+    scn: Any, pilot_s: float, actuation: Any, n_meet: int, n_meet_c: int, n_total: int
+) -> str:
+    """The section's opening text: the set-up, the estimators, the five steps of the experiment that
+    differ from the thesis's, and the result; every figure from the scenario and the settings."""
+    sen = scn.sensor
+    exc = scn.excitation
+    lp_hz = f" at {exc.cutoff_hz:g} Hz" if exc is not None else ""
+    mm, mrad = 1e3 * MOTION_LIMITS[0], 1e3 * MOTION_LIMITS[1]
+    amps = float(np.max(actuation.current_limits))
+    skew_ms = 1e3 * max(SKEW_OFFSETS_S)
+    paragraphs = (
+        "Each configuration of Tables 2.2-2.7 is the true plant of a simulated identification experiment "
+        f"({scn.duration_s:g} s at {scn.rate_hz:g} Hz, PID hover) with the thesis's noise level: white "
+        f"sensor noise {sen.position_noise_m * 1e6:.2f} um and {sen.attitude_noise_rad * 1e6:.2f} urad per "
+        "axis, calibrated so that unfiltered identification reproduces Table 2.8, and the multiplexed A/D "
+        f"skew of Section 2.4.2 (coordinates read {skew_ms:g} ms to 0 ms before the sample instant).",
+        "Estimators, as in the thesis:\n"
+        f"- LS after an order-{ELLIPTIC_ORDER} elliptic prefilter at {DEFAULT_CUTOFF_HZ:g} Hz run forwards "
+        "and backwards;\n"
+        f"- RLS with forgetting factor {FORGETTING_FACTOR:g} after a causal order-{BUTTERWORTH_ORDER} "
+        f"Butterworth at {DEFAULT_CUTOFF_HZ:g} Hz;\n"
+        "- LS constrained to a physically consistent body (Wensing, Kim, Slotine 2017).",
+        "The experiment, as the rig could run it, differs from the thesis's in five steps.",
+        f"(1) Band. The pseudo-random binary wrench is band-passed to {EXCITATION_BAND_HZ[0]:g}-"
+        f"{EXCITATION_BAND_HZ[1]:g} Hz instead of low-passed{lp_hz}. The thesis's {DEFAULT_CUTOFF_HZ:g} Hz "
+        "cutoff marks where its signal met the noise (Figs 2.8, 2.9). Above the closed loop's bandwidth the "
+        f"body moves like a free mass, so the accelerations within the {mm:g} mm / {mrad:g} mrad of Section "
+        "2.4.1 are tens of times larger, and the noise bias (2.21) and scatter correspondingly smaller.",
+        "(2) Levels. The six channel levels maximise their log-volume with the peak displacement "
+        f"({mm:g} mm), angle ({mrad:g} mrad) and coil current ({amps:g} A, the chosen coil layout of "
+        "models/actuation.toml) within their limits less what the sensor noise causes by itself. They come "
+        "from the closed loop's impulse responses, measured by short trial runs.",
+        f"(3) Force point. A pilot run of {pilot_s:g} s with the force at the origin gives the centre of "
+        f"mass, and the {scn.duration_s:g} s run applies the excitation force there, so it translates the "
+        "body instead of turning it.",
+        "(4) Timing. The identification resamples each pose coordinate at the sample instant from the known "
+        "A/D conversion timing; the estimators are unchanged. Without this the "
+        f"{skew_ms:g} ms skew biases the heavy configurations' centre of mass by millimetres (see the column "
+        "'without timing correction').",
+        "Two choices change nothing. Identifying the added part against the base flotor's estimate: with "
+        "the base's wrench subtracted the regression has the same regressor and gives exactly the difference "
+        "of the two estimates. The PID's gravity feedforward uses each plant, which starts the runs in "
+        "equilibrium as the rig's integrators would before logging.",
+        "(5) Equations about the centre of mass. The same log is also identified with the Newton-Euler "
+        "equations written about the pilot's centre of mass instead of the origin: the same regressor "
+        "(2.10) about another body point, the same prefilters and estimators, the parameters mapped back to "
+        "the origin by the parallel-axis theorem. Least squares then weighs the equations differently: the "
+        "torque rows no longer carry m (c - o_F) x a, through which the differentiated position noise "
+        "enters the torque equations of a body whose centre of mass is centimetres from the origin.",
+        f"Result: {n_meet} of {n_total} configurations meet every acceptance criterion "
+        f"({_acceptance_words()}) with the equations about the origin as in the thesis, {n_meet_c} of "
+        f"{n_total} with them about the pilot's centre of mass.",
+    )
+    return "\n\n".join(paragraphs)
 
 
 def run_study(
@@ -170,54 +268,14 @@ def run_study(
                 f"configuration still has its pilot and its full {scn.duration_s:g} s identification run.",
             )
         )
-    blocks.append(
-        Block(
-            "text",
-            "Each configuration of Tables 2.2-2.7 is the true plant of a simulated identification "
-            f"experiment ({scn.duration_s:g} s at {scn.rate_hz:g} Hz, PID hover) with the thesis's noise "
-            f"level: white sensor noise {sen.position_noise_m * 1e6:.2f} um and "
-            f"{sen.attitude_noise_rad * 1e6:.2f} urad per axis, calibrated so that unfiltered "
-            "identification reproduces Table 2.8, and the multiplexed A/D skew of Section 2.4.2 "
-            "(coordinates read 0.5 ms to 0 ms before the sample instant). Estimators as in the thesis: LS "
-            "after an 8th-order elliptic prefilter at 42.5 Hz run forwards and backwards, RLS with "
-            "forgetting factor 0.9999 after a causal 5th-order Butterworth at 42.5 Hz, and LS constrained "
-            "to a physically consistent body (Wensing, Kim, Slotine 2017).\n\nThe experiment, as the rig "
-            "could run it: (1) the pseudo-random binary wrench is band-passed to "
-            f"{EXCITATION_BAND_HZ[0]:g}-{EXCITATION_BAND_HZ[1]:g} Hz instead of low-passed at 15 Hz: the "
-            "thesis's 42.5 Hz cutoff marks where its signal met the noise (Figs 2.8, 2.9), and above the "
-            "closed loop's bandwidth the body moves like a free mass, so the accelerations within the 1 mm "
-            "/ 1 mrad of Section 2.4.1 are tens of times larger and the noise bias (2.21) and scatter "
-            "correspondingly smaller; (2) the six channel levels maximise their log-volume with the peak "
-            "displacement (1 mm), angle (1 mrad) and coil current (3 A, the chosen coil layout of "
-            "models/actuation.toml) within their limits less what the sensor noise causes by itself, from "
-            "the closed loop's impulse responses measured by short trial runs; (3) a pilot run of "
-            f"{pilot_s:g} s with the force at the origin gives the centre of mass, and the 14 s run applies "
-            "the excitation force there, so it translates the body instead of turning it; (4) the "
-            "identification resamples each pose coordinate at the sample instant from the known A/D "
-            "conversion timing (the estimators are unchanged; without this the 0.5 ms skew biases the "
-            "heavy configurations' centre of mass by millimetres, see the column 'without timing "
-            "correction'). Identifying the added part against the base flotor's estimate would not change "
-            "anything: with the base's wrench subtracted the regression has the same regressor and gives "
-            "exactly the difference of the two estimates. The PID's gravity feedforward uses each plant, "
-            "which starts the runs in equilibrium as the rig's integrators would before logging. (5) The "
-            "same log is also identified with the Newton-Euler equations written about the pilot's centre "
-            "of mass instead of the origin: the same regressor (2.10) about another body point, the same "
-            "prefilters and estimators, the parameters mapped back to the origin by the parallel-axis "
-            "theorem. Least squares then weighs the equations differently: the torque rows no longer carry "
-            "m (c - o_F) x a, through which the differentiated position noise enters the torque equations "
-            f"of a body whose centre of mass is centimetres from the origin.\n\nResult: {n_meet} of "
-            f"{len(studies)} configurations meet every criterion of issue #3 (mass within 1 %, centre of "
-            "mass within 1 mm, every inertia entry within 5 % of its magnitude plus 0.02 g m^2, RLS within "
-            f"1 % of LS) with the equations about the origin as in the thesis, {n_meet_c} of {len(studies)} "
-            "with them about the pilot's centre of mass.",
-        )
-    )
+    blocks.append(Block("text", _experiment_text(scn, pilot_s, actuation, n_meet, n_meet_c, len(studies))))
     blocks.append(
         Block(
             "table",
-            "Acceptance of issue #3 per configuration (LS against the simulated truth; RLS against LS is "
-            "the largest of the mass, inertia and first-moment differences, relative). Peak motion and "
-            "current: true motion after the first second, coil currents of the chosen layout (limit 3 A).",
+            "Acceptance per configuration (LS against the simulated truth; RLS against LS is the largest "
+            "of the mass, inertia and first-moment differences, relative). Peak motion and current: true "
+            f"motion after the first {PEAK_SKIP_S:g} s, coil currents of the chosen layout (limit "
+            f"{float(np.max(actuation.current_limits)):g} A).",
             ACCEPTANCE_COLUMNS,
             acceptance_rows(studies),
         )
@@ -290,6 +348,7 @@ def run_study(
             )
         )
     base = studies[0]
+    blocks.append(Block("text", CONFIGURATION_TABLES_NOTE))
     for s, cfg in zip(studies, cfgs, strict=True):
         blocks.append(configuration_block(s, None if s is base else base, cfg))
     blocks += bias_blocks
@@ -320,6 +379,7 @@ def run_study(
         blocks=tuple(blocks),
         claims=claims,
         quick=quick,
+        summary=_summary(studies, n_meet, bias_dict, repeat),
     )
     write_section(out, section)
 

@@ -23,6 +23,7 @@ from workbench.studies.identification.reference import ReferenceEstimate, shrink
 
 __all__ = [
     "ACCEPTANCE_COLUMNS",
+    "CONFIGURATION_TABLES_NOTE",
     "acceptance_rows",
     "configuration_block",
     "excitation_rows",
@@ -48,6 +49,15 @@ def _row(label: str, mass: float, com: Any, inertia: Any) -> tuple[str, ...]:
 
 def _est_row(label: str, r: IdentificationResult) -> tuple[str, ...]:
     return _row(label, r.mass, r.com, r.inertia)
+
+
+#: What the tables laid out like Tables 2.2-2.7 have in common (one text block before them).
+CONFIGURATION_TABLES_NOTE = (
+    "The tables below are laid out like Tables 2.2-2.7, the workbench's figures beside the thesis's. Units "
+    "kg, cm, g m^2 (inertia about the flotor origin). Changes of the centre of mass: the workbench's "
+    "estimated change is the difference of the estimated centres of mass; the calculated ones are m_a c_a / "
+    "m with the flotor's centre of mass at the origin, as in the thesis (Section 2.6)."
+)
 
 
 def configuration_block(s: ConfigurationStudy, base: ConfigurationStudy | None, cfg: Any) -> Any:
@@ -102,12 +112,7 @@ def configuration_block(s: ConfigurationStudy, base: ConfigurationStudy | None, 
                 th.inertia_calculated,
             )
         )
-    caption = (
-        f"{s.name}, like thesis Table {th.table} ({th.source.split(': ', 1)[-1]}). Units kg, cm, g m^2 "
-        "(inertia about the flotor origin). Changes of the centre of mass: the workbench's estimated "
-        "change is the difference of the estimated centres of mass, the calculated ones are m_a c_a / m "
-        "with the flotor's centre of mass at the origin, as in the thesis (Section 2.6)."
-    )
+    caption = f"{s.name}, like thesis Table {th.table} ({th.source.split(': ', 1)[-1]})."
     if s.name == "flotor_alone":
         caption += (
             " The simulated flotor is the Table 2.2 estimate (models/flotor.toml), so its true values "

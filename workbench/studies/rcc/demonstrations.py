@@ -15,10 +15,19 @@ from workbench.simulation.simulate import Scenario, Simulator
 from workbench.studies.rcc.settings import THESIS, study_config, study_sensor, study_setup
 
 __all__ = [
+    "DEMO_CENTRES_CM",
+    "DEMO_POSITION_STIFFNESS_N_M",
     "demo_fig626",
     "demo_fig627",
     "demo_fig628",
 ]
+
+#: Remote centres of the three demonstrations (cm, body frame): Fig 6.26, the rotators of Figs 6.27 and
+#: 6.28/6.29.
+DEMO_CENTRES_CM = {"fig6_26": (5.0, 0.0, 0.0), "fig6_27": (0.0, 0.0, 1.0), "fig6_28": (0.0, 0.0, 5.0)}
+
+#: Isotropic position stiffness of the three demonstrations, N/m.
+DEMO_POSITION_STIFFNESS_N_M = 4000.0
 
 
 def _points(res: Any, r: np.ndarray) -> dict[str, np.ndarray]:
@@ -47,7 +56,16 @@ def _fly_demo(
 def demo_fig626(duration: float = 4.0) -> tuple[dict[str, Any], Any]:
     """Remote centre at [5,0,0] cm, stiff position (4000 N/m), compliant orientation, light shaking."""
     plant, obs, limits = study_setup()
-    cfg = study_config("fig6_26", plant, [5, 0, 0], [4000] * 3, [0.05] * 3, "output_corrected", obs, limits)
+    cfg = study_config(
+        "fig6_26",
+        plant,
+        DEMO_CENTRES_CM["fig6_26"],
+        [DEMO_POSITION_STIFFNESS_N_M] * 3,
+        [0.05] * 3,
+        "output_corrected",
+        obs,
+        limits,
+    )
     shake = HandShaking.create([0.02] * 3 + [0.002] * 3, 0.5, duration - 0.5, seed=3)
     res = _fly_demo("fig6_26", duration, plant, cfg, 1, (shake,))
     pts = _points(res, cfg.remote_centre)
@@ -69,7 +87,14 @@ def demo_fig627(duration: float = 4.0) -> tuple[dict[str, Any], Any]:
     plant, obs, limits = study_setup()
     k = 0.05
     cfg = study_config(
-        "fig6_27", plant, [0, 0, 1], [4000] * 3, [40 * k, k, 40 * k], "output_corrected", obs, limits
+        "fig6_27",
+        plant,
+        DEMO_CENTRES_CM["fig6_27"],
+        [DEMO_POSITION_STIFFNESS_N_M] * 3,
+        [40 * k, k, 40 * k],
+        "output_corrected",
+        obs,
+        limits,
     )
     shake = HandShaking.create([0.05] * 3 + [0.002] * 3, 0.5, duration - 0.5, seed=5)
     res = _fly_demo("fig6_27", duration, plant, cfg, 2, (shake,))
@@ -92,7 +117,14 @@ def demo_fig628(duration: float = 5.0) -> tuple[dict[str, Any], Any]:
     plant, obs, limits = study_setup()
     k = 0.05
     cfg = study_config(
-        "fig6_28", plant, [0, 0, 5], [4000] * 3, [40 * k, k, 40 * k], "output_corrected", obs, limits
+        "fig6_28",
+        plant,
+        DEMO_CENTRES_CM["fig6_28"],
+        [DEMO_POSITION_STIFFNESS_N_M] * 3,
+        [40 * k, k, 40 * k],
+        "output_corrected",
+        obs,
+        limits,
     )
     env = (
         StepWrench.create([0, 0, 0, 0, 0.002, 0], 0.5, 2.0),

@@ -9,23 +9,30 @@ from typing import Any
 
 import numpy as np
 
+from workbench.model.actuation import load_actuation
+from workbench.model.environment import HandShaking
 from workbench.report.section import Block, Claim, Verdict
+from workbench.studies.rcc.demonstrations import DEMO_CENTRES_CM, DEMO_POSITION_STIFFNESS_N_M
 from workbench.studies.rcc.settings import (
     ATTITUDE_STIFFNESS,
     LOST_ERROR_M,
     MODEL_ERROR,
+    MODELS,
     NOISE_REFERENCE_K,
     OBSERVER_NAMES,
     SATURATION_K,
     SHAKING,
     THESIS,
     ZETA,
+    study_sensor,
 )
 
 __all__ = [
+    "coil_limit_A",
     "format_limit",
     "study_blocks",
     "study_claims",
+    "study_summary",
 ]
 
 
@@ -34,23 +41,77 @@ def format_limit(x: float, f: str = ".4g") -> str:
     return format(x, f) if np.isfinite(x) else "none"
 
 
-def _rules_text() -> str:
-    """The rules of the module docstring in plain words with their values (for the report section)."""
-    return (
-        "sensor: models/sensors/thesis.toml (white noise calibrated to Table 2.8, A/D skew) in every "
-        "simulation and in the linear noise analysis. Stiffness sweep: isotropic position stiffness K with "
-        f"damping ratio {ZETA} on every mode, attitude {ATTITUDE_STIFFNESS} N m/rad, 500 Hz, one sample of "
-        "computation delay; the largest stable K by bisection on the spectral radius of the linearised "
-        "sampled loop, confirmed by flying every velocity source (true through the simulator's plant state) "
-        "at 0.8x and 1.25x of it. Actuator (noise) limit: hover current plus 3 sigma of the noise-driven "
-        "current within every coil's limit (3 A, chosen coil layout). Equal-noise stiffness: the largest K "
-        "whose noise-driven RMS current (largest coil) is within that of differentiated velocity at "
-        f"{NOISE_REFERENCE_K:.0f} N/m. Model error: controller and observers use mass x{MODEL_ERROR['mass']} "
-        f"and inertia about the centre of mass x{MODEL_ERROR['inertia_com']}. Saturated shaking: coil "
-        f"currents clipped at their limits, hand shaking of RMS {SHAKING[0]} N / {SHAKING[3]} N m "
-        f"(0.5-4 Hz), K = {SATURATION_K:.0f} N/m; a run is lost when the remote-centre error exceeds "
-        f"{LOST_ERROR_M * 1e3:g} mm."
+def _cm(v: Any) -> str:
+    """A point in cm as ``[5,0,0]``."""
+    return "[" + ",".join(f"{x:g}" for x in v) + "]"
+
+
+def coil_limit_A() -> float:
+    """The largest coil-current limit of the study's coil model (``models/actuation.toml``), A."""
+    return float(np.max(load_actuation(MODELS / "actuation.toml").current_limits))
+
+
+def _rules_text(r: Mapping[str, Any]) -> str:
+    """The rules of the module docstring as a list with their values (for the report section)."""
+    rules = r["rules"]
+    factors = sorted({float(c["factor"]) for c in r["simulation_confirmation"]})
+    band = HandShaking.create(SHAKING, 0.0, 1.0)
+    amps = coil_limit_A()
+    return "\n".join(
+        (
+            "Rules of the study:",
+            f"- sensor: {rules['sensor']} (white noise calibrated to Table 2.8, A/D skew) in every "
+            "simulation and in the linear noise analysis;",
+            f"- stiffness sweep: isotropic position stiffness K with damping ratio {ZETA} on every mode, "
+            f"attitude {ATTITUDE_STIFFNESS} N m/rad, {rules['rate_hz']:g} Hz, {rules['delay_samples']} "
+            f"sample{'' if rules['delay_samples'] == 1 else 's'} of computation delay; the largest stable "
+            "K by bisection on the spectral radius of the linearised sampled loop, confirmed by flying "
+            "every velocity source (true through the simulator's plant state) at "
+            + " and ".join(f"{f:g}x" for f in factors)
+            + " of it;",
+            "- actuator (noise) limit: hover current plus 3 sigma of the noise-driven current within every "
+            f"coil's limit ({amps:g} A, chosen coil layout);",
+            "- equal-noise stiffness: the largest K whose noise-driven RMS current (largest coil) is within "
+            f"that of differentiated velocity at {NOISE_REFERENCE_K:.0f} N/m;",
+            f"- model error: controller and observers use mass x{MODEL_ERROR['mass']} and inertia about the "
+            f"centre of mass x{MODEL_ERROR['inertia_com']};",
+            "- saturated shaking: coil currents clipped at their limits, hand shaking of RMS "
+            f"{SHAKING[0]} N / {SHAKING[3]} N m ({band.f_low_hz:g}-{band.f_high_hz:g} Hz), "
+            f"K = {SATURATION_K:.0f} N/m; a run is lost when the remote-centre error exceeds "
+            f"{LOST_ERROR_M * 1e3:g} mm.",
+        )
     )
+
+
+def study_summary(r: Mapping[str, Any]) -> str:
+    """The section's key result in a few lines: the stability limits at the origin, the distance and the
+    rotator's stiffness ratio against the thesis (all figures from the study's result ``r``)."""
+    ex = r["charts"]["exact model"]
+    lim = {s: c["stable_N_m"][0] for s, c in ex.items()}
+    rules = r["rules"]
+    lines = [
+        f"Largest stable position stiffness at the origin (linearised sampled loop, {rules['rate_hz']:g} Hz, "
+        f"{rules['delay_samples']}-sample delay): "
+        + ", ".join(f"{s} {format_limit(k, ',.0f')} N/m" for s, k in lim.items())
+        + f"; thesis: {THESIS['max_stiffness_N_m']:.0f} N/m reached with the corrected observers."
+    ]
+    if "differentiated" in lim and "output_corrected" in lim:
+        lines.append(
+            f"Output-corrected over differentiated: {lim['output_corrected'] / lim['differentiated']:.2f}x "
+            f"(thesis: about {THESIS['observer_gain_increase']:g}x)."
+        )
+    sat = r["saturation"]
+    lines.append(
+        "The remote-centre distance leaves the linearised limit unchanged; with saturated coils under hand "
+        f"shaking at {SATURATION_K:.0f} N/m the largest distance not lost (along x) is "
+        + ", ".join(f"{s} {_limit_text(v, sat)}" for s, v in sat["limit_cm"].items())
+        + f" (thesis: about {THESIS['stable_distance_cm']:g} cm)."
+    )
+    lines.append(
+        f"The rotator is {r['fig6_28_29']['ratio']:.1f}x stiffer about x than y (thesis "
+        f"{THESIS['rotator_ratio']:g}x)."
+    )
+    return "\n".join(lines)
 
 
 def _limit_text(v: float, sat: dict[str, Any]) -> str:
@@ -79,12 +140,14 @@ def study_claims(r: dict[str, Any]) -> tuple[Claim, ...]:
             + ", ".join(f"{s} {format_limit(k)}" for s, k in lim.items())
             + " N/m",
             verdict,
-            "The thesis's 8000 N/m was reached with the output-corrected observers and limited by saturation "
+            f"The thesis's {THESIS['max_stiffness_N_m']:.0f} N/m was reached with the output-corrected "
+            "observers and limited by saturation "
             "and blown amplifier fuses, not by a measured stability limit. Here the numerically "
             "differentiated velocity (2nd-order 100 Hz Butterworth) loses stability at "
             f"{format_limit(diff)} N/m, close to 8000, but the output-corrected observer only at "
             f"{format_limit(oc)} N/m. The noise current "
-            "never reaches the (chosen) 3 A coil limit below the stability limit with the thesis sensor.",
+            f"never reaches the (chosen) {coil_limit_A():g} A coil limit below the stability limit with the "
+            "thesis sensor.",
         )
     )
     ratio = oc / diff
@@ -147,7 +210,7 @@ def study_claims(r: dict[str, Any]) -> tuple[Claim, ...]:
             "linearised limit independent of the distance (largest change over 0-"
             f"{dmax:g} cm: {100 * dep:.2g} % at a bisection resolution of "
             f"{100 * r['rules']['bisection_rel']:g} %, exact model and m x1.1/J x1.2); saturated coils "
-            "under hand shaking at 8000 N/m, largest "
+            f"under hand shaking at {SATURATION_K:.0f} N/m, largest "
             "distance not lost along x: "
             + ", ".join(f"{s} {_limit_text(v, sat)}" for s, v in lims.items())
             + "; along z: "
@@ -156,9 +219,11 @@ def study_claims(r: dict[str, Any]) -> tuple[Claim, ...]:
             "The exact law makes the linearised loop independent of the remote centre (a change of "
             "coordinates), and mass/inertia error about the centre of mass couples attitude into position "
             "one way only, so neither limits the distance; noise through the lever arm is negligible with "
-            "the thesis sensor (0.77 urad). A limit appears only with coil saturation: holding a distant "
+            f"the thesis sensor ({study_sensor().attitude_noise_rad * 1e6:.2g} urad). A limit appears only "
+            "with coil saturation: holding a distant "
             "centre fixed while the flotor rotates needs force m omega_dot x r_R, growing with the distance. "
-            "That limit depends on the chosen coil limits (3 A) and shaking level, so it is a mechanism, "
+            f"That limit depends on the chosen coil limits ({coil_limit_A():g} A) and shaking level, so it "
+            "is a mechanism, "
             "not a reproduction of the number.",
         )
     )
@@ -171,7 +236,8 @@ def study_claims(r: dict[str, Any]) -> tuple[Claim, ...]:
             f"{d['image_to_origin_ratio_y']:.3f} (RMS y motion, reflection point / origin); remote centre / "
             f"origin {d['remote_centre_to_origin_y']:.3f}",
             "confirmed" if ok else "refuted",
-            "Remote centre at [5,0,0] cm, 4000 N/m position, compliant attitude, light hand shaking; the "
+            f"Remote centre at {_cm(DEMO_CENTRES_CM['fig6_26'])} cm, {DEMO_POSITION_STIFFNESS_N_M:.0f} N/m "
+            "position, compliant attitude, light hand shaking; the "
             "y component is used (with r_R along x a rotation moves the points in y and z).",
         )
     )
@@ -188,21 +254,23 @@ def study_blocks(r: dict[str, Any]) -> list[Block]:
             "The RCC computed-torque law is derived (workbench.control) from the remote-centre "
             "kinematics and the quaternion error dynamics and composed with the plant: the closed loop is "
             f"exactly (6.95), largest residual {ex['no_env']:.3g} 1/s^2 over random states (terms up to "
-            f"{ex['scale']:.3g}); an environment wrench enters as predicted to {ex['env_vs_predicted']:.3g}. "
-            "Rules: " + _rules_text(),
+            f"{ex['scale']:.3g}); an environment wrench enters as predicted to {ex['env_vs_predicted']:.3g}.",
         )
     )
+    B.append(Block("text", _rules_text(r)))
     B.append(
         Block(
             "figure",
-            "Fig 6.26 analogue: remote centre [5,0,0] cm; y motion of the three points.",
+            f"Fig 6.26 analogue: remote centre {_cm(DEMO_CENTRES_CM['fig6_26'])} cm; y motion of the three "
+            "points.",
             path="fig6_26.png",
         )
     )
     B.append(
         Block(
             "figure",
-            "Fig 6.27 analogue: rotator about [0,0,1] cm; out-of-plane (y) RMS / in-plane: "
+            f"Fig 6.27 analogue: rotator about {_cm(DEMO_CENTRES_CM['fig6_27'])} cm; out-of-plane (y) RMS / "
+            "in-plane: "
             + ", ".join(f"{k} {v:.3f}" for k, v in r["fig6_27"]["out_of_plane_fraction"].items()),
             path="fig6_27.png",
         )
@@ -210,7 +278,8 @@ def study_blocks(r: dict[str, Any]) -> list[Block]:
     B.append(
         Block(
             "figure",
-            "Figs 6.28/6.29 analogue: rotator about [0,0,5] cm; torque steps about y then x.",
+            f"Figs 6.28/6.29 analogue: rotator about {_cm(DEMO_CENTRES_CM['fig6_28'])} cm; torque steps "
+            "about y then x.",
             path="fig6_28_29.png",
         )
     )
@@ -269,7 +338,8 @@ def study_blocks(r: dict[str, Any]) -> list[Block]:
     B.append(
         Block(
             "table",
-            "Model error (m x1.1, J x1.2): the equilibrium near hover, per velocity source",
+            f"Model error (m x{MODEL_ERROR['mass']}, J x{MODEL_ERROR['inertia_com']}): the equilibrium near "
+            "hover, per velocity source",
             (
                 "velocity source",
                 "source velocity at equilibrium mm/s",
@@ -315,7 +385,7 @@ def study_blocks(r: dict[str, Any]) -> list[Block]:
     B.append(
         saturation_table(
             f"Saturated coils under hand shaking at {SATURATION_K:.0f} N/m: peak remote-centre "
-            "error mm (lost above 5 mm) and fraction of updates at a current limit",
+            f"error mm (lost above {LOST_ERROR_M * 1e3:g} mm) and fraction of updates at a current limit",
             sat,
         )
     )
@@ -331,7 +401,8 @@ def study_blocks(r: dict[str, Any]) -> list[Block]:
         Block(
             "table",
             f"Lever-arm noise: RMS current of the largest coil (mA) at {SATURATION_K:.0f} N/m against the "
-            "remote-centre distance (along x), two sensor models (coil limit 3000 mA)",
+            "remote-centre distance (along x), two sensor models (coil limit "
+            f"{coil_limit_A() * 1e3:.0f} mA)",
             ("sensor", "velocity source", *[f"{d:g} cm" for d in lv["distance_cm"]]),
             tuple(
                 (sn, src, *[f"{v:.3g}" for v in vals])
@@ -340,5 +411,5 @@ def study_blocks(r: dict[str, Any]) -> list[Block]:
             ),
         )
     )
-    B.append(Block("text", "Findings: " + " ".join(f"({i + 1}) {f}" for i, f in enumerate(r["findings"]))))
+    B.append(Block("text", "Findings:\n" + "\n".join(f"- {f}" for f in r["findings"])))
     return B

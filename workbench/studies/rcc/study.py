@@ -33,7 +33,13 @@ from workbench.studies.rcc.limits import (
     saturated_shaking,
     simulate_stiffness,
 )
-from workbench.studies.rcc.section import format_limit, study_blocks, study_claims
+from workbench.studies.rcc.section import (
+    coil_limit_A,
+    format_limit,
+    study_blocks,
+    study_claims,
+    study_summary,
+)
 from workbench.studies.rcc.settings import (
     ATTITUDE_STIFFNESS,
     LOST_ERROR_M,
@@ -216,7 +222,7 @@ def run_study(out_dir: str | Path, quick: bool = False, full: bool = False) -> d
         "at equal noise is in the equal-noise table"
     )
     findings.append(
-        "model error (m x1.1, J x1.2): every source has an equilibrium near hover; the uncorrected "
+        f"{MODEL_ERROR_TITLE}: every source has an equilibrium near hover; the uncorrected "
         "observer's velocity is biased there (its position error carries the constant model-error force), "
         "the corrected velocities are zero, and the stability limits barely move"
     )
@@ -224,20 +230,27 @@ def run_study(out_dir: str | Path, quick: bool = False, full: bool = False) -> d
     below = [c for c in conf if float(c["factor"]) < 1]
     findings.append(
         f"simulation (thesis sensor incl. A/D skew) confirms the linear limits: "
-        f"{sum(bool(c['grew']) for c in above)} of {len(above)} runs at 1.25x grew, "
-        f"{sum(not c['grew'] for c in below)} of {len(below)} at 0.8x stayed bounded"
+        f"{sum(bool(c['grew']) for c in above)} of {len(above)} runs above the limit "
+        f"({_factors(above)}) grew, {sum(not c['grew'] for c in below)} of {len(below)} below it "
+        f"({_factors(below)}) stayed bounded"
     )
     findings.append(
         "distance: linearised limits do not depend on the remote centre; with saturated coils under "
-        "shaking the loop is lost beyond "
-        + ", ".join(f"{s} {format_limit(v, 'g')} cm" for s, v in sat["limit_cm"].items())
+        "shaking the largest distance not lost is "
+        + ", ".join(
+            f"{s} {format_limit(v, 'g')} cm"
+            if np.isfinite(v)
+            else f"{s} none lost up to {max(sat['distance_cm']):g} cm"
+            for s, v in sat["limit_cm"].items()
+        )
     )
     lv = r["lever_arm_noise_mA"]["sensors"]
     if "differentiated" in lv.get("quantised_16bit", {}):
         v = lv["quantised_16bit"]["differentiated"]
         findings.append(
             f"lever-arm noise (16-bit sensor, differentiated, {SATURATION_K:.0f} N/m): RMS coil current "
-            f"{v[0]:.3g} mA at the origin, {v[-1]:.3g} mA at {dists_cm[-1]:g} cm, far below the 3 A limit"
+            f"{v[0]:.3g} mA at the origin, {v[-1]:.3g} mA at {dists_cm[-1]:g} cm, against the "
+            f"{coil_limit_A():g} A coil limit"
         )
     r["findings"] = findings
     r["thesis"] = THESIS
@@ -269,12 +282,18 @@ def run_study(out_dir: str | Path, quick: bool = False, full: bool = False) -> d
         blocks=tuple(blocks),
         claims=claims,
         quick=quick,
+        summary=study_summary(r),
     )
     (out / "rcc_study.json").write_text(json.dumps(r, indent=1, default=float))
     (out / "rcc_study.md").write_text(section_markdown(section, heading="RCC study (thesis Chapter 6)"))
     write_section(out, section)
     log.info("rcc study written to %s (%.0f s)", out, wall)
     return r
+
+
+def _factors(runs: list[dict[str, Any]]) -> str:
+    """The distinct factors (of the linear limit) of confirmation runs, as ``0.8x, ...``."""
+    return ", ".join(f"{f:g}x" for f in sorted({float(c["factor"]) for c in runs}))
 
 
 def main(argv: list[str] | None = None) -> int:
