@@ -276,3 +276,18 @@ def test_symbolic_gains_must_all_be_symbols(model: EstimatorModel) -> None:
     g = ObserverGains(ca.SX.sym("kp"), 200.0, 0.16, 0.45)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="all numbers or all CasADi SX symbols"):
         build_estimator_update(model, gains=g)
+
+
+def test_chunked_run_equals_one_accumulated_map(model: EstimatorModel, monkeypatch, rng) -> None:
+    import workbench.estimation.accumulate as acc
+
+    n = 23
+    lg = _rest_log(model, n, np.array([0.1, -0.2, 0.3]), np.array([1e-3, 0.0, -2e-3]))
+    lg["position_measured"] = lg["position_measured"] + 1e-5 * rng.standard_normal((n, 3))
+    lg["position_measured"][0] = np.nan  # the run starts at row 1
+    whole = run_estimator(lg, model)
+    monkeypatch.setattr(acc, "RUN_CHUNK_ROWS", 5)  # 22 rows: four chunks of 5 and one of 2
+    chunked = run_estimator(lg, model)
+    assert set(chunked) == set(whole)
+    for k in whole:
+        np.testing.assert_array_equal(chunked[k], whole[k])

@@ -207,3 +207,26 @@ def test_with_inputs_reuses_the_loop_only_when_it_may(pid_scenario):
         np.testing.assert_array_equal(a.signals[k], b.signals[k])
     with pytest.raises(ValueError, match="computation_delay differs"):
         sim.with_inputs(dataclasses.replace(pid_scenario, computation_delay=False))
+
+
+@pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+def test_runs_of_one_loop_share_it_and_switch_to_compiled_with_the_same_numbers(
+    pid_scenario, tmp_path, monkeypatch
+):
+    import importlib
+
+    from workbench.core import compiled
+
+    monkeypatch.setenv("MAGLEV_WORKBENCH_CACHE", str(tmp_path))
+    monkeypatch.setattr(compiled, "TIER_UP_EVALUATIONS", 150)
+    # the module (the package's name ``simulate`` is the function)
+    monkeypatch.setattr(importlib.import_module("workbench.simulation.simulate"), "_LOOPS", {})
+    short = dataclasses.replace(pid_scenario, duration_s=0.2)  # 100 updates
+    vm = simulate(short, compiled=False)
+    a, b = Simulator(short), Simulator(dataclasses.replace(short, seed=3))
+    assert a._loop is b._loop  # the same loop: built once
+    first, second = a.run(), b.run()  # 100 updates on the machine, then the 200th update compiled
+    assert not first.metadata["compiled"] and second.metadata["compiled"]
+    for k in vm.signals:
+        np.testing.assert_array_equal(first.signals[k], vm.signals[k])
+        np.testing.assert_array_equal(second.signals[k], vm.signals[k])

@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.signal
 
 from workbench.control.gains import RCCGains
 from workbench.control.law import pack_params
@@ -75,6 +74,8 @@ class DifferentiatorConfig:
 
     def state_space(self, rate_hz: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Discrete (A, B, C, D) of one channel at ``rate_hz``."""
+        import scipy.signal  # on use: ~2 s of CPU to import
+
         if not self.cutoff_hz < rate_hz / 2:
             raise ValueError(
                 f"differentiator: cutoff_hz {self.cutoff_hz} must be below the Nyquist frequency "

@@ -33,6 +33,7 @@ from workbench.control.law import N_PARAMS, law_expressions, unpack_params
 from workbench.core.model_files import ModelFileError, get_str, require_keys
 from workbench.estimation.contact_band_observer import (
     ContactBandDesign,
+    _design_key,
     build_contact_band_update,
     contact_band_state,
     design_contact_band,
@@ -42,6 +43,8 @@ from workbench.estimation.observers import (
     all_finite,
     build_estimator_update,
     build_wrench_setter,
+    cached_function,
+    model_key,
     select,
     valid_attitude,
 )
@@ -68,14 +71,24 @@ ATTITUDE_SINGULAR_Q0 = 0.1
 
 
 def _observer_update(cfg: RCCConfig, source: str) -> tuple[ca.Function, np.ndarray]:
-    """The observer's discrete update and its initial state (at rest at the reference pose)."""
+    """The observer's discrete update and its initial state (at rest at the reference pose).
+
+    The update is built once per observer model in the process (the cache and keys of the offline runs,
+    :func:`workbench.estimation.observers.cached_function`): building it costs far more than the rest of a
+    controller, and the studies build controllers of one model with many gains."""
     emodel = EstimatorModel(cfg.model, cfg.observer)  # type: ignore[arg-type]
     x1 = np.asarray(observer_initial_state(emodel, cfg.position_ref, cfg.attitude_ref), dtype=float)
     if source == "input_corrected":
         from workbench.estimation.corrected_observers import build_corrected_update
 
-        return build_corrected_update(emodel), np.concatenate([x1, x1])
-    return build_estimator_update(emodel), x1
+        fun = cached_function(
+            ("corrected_update", *model_key(emodel), None), lambda: build_corrected_update(emodel)
+        )
+        return fun, np.concatenate([x1, x1])
+    fun = cached_function(
+        ("estimator_update", *model_key(emodel), None), lambda: build_estimator_update(emodel)
+    )
+    return fun, x1
 
 
 def contact_band_design(cfg: RCCConfig) -> ContactBandDesign:
@@ -192,7 +205,7 @@ def build_rcc_step(
         st_next = ca.vertcat(p_u, q_u, *nxt)
     elif source == "contact_band":
         design = contact_band_design(cfg)
-        upd = build_contact_band_update(design)
+        upd = cached_function(_design_key(design), lambda: build_contact_band_update(design))
         set_w = _contact_band_wrench_setter(design)
         n_o = int(upd.size1_in(0))
         xo = st[0:n_o]

@@ -19,11 +19,29 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["CompilerUnavailable", "cache_dir", "compile_function", "compiler_available"]
+__all__ = [
+    "TIER_UP_EVALUATIONS",
+    "TIER_UP_FLAGS",
+    "CompilerUnavailable",
+    "TieredFunction",
+    "cache_dir",
+    "compile_function",
+    "compiler_available",
+]
 
 log = logging.getLogger(__name__)
 
 DEFAULT_FLAGS = ("-O2", "-fPIC", "-shared")
+#: Flags of a compile made only because a Function is evaluated often (:class:`TieredFunction`): gcc -O0
+#: compiles CasADi's straight-line code about four times faster than -O2 (~0.1 ms per instruction against
+#: ~0.4 ms) and runs it within a factor two of it, both far below the virtual machine's cost. Plain IEEE
+#: double arithmetic at every level (no fused multiply-add on x86-64 without -march), so the numbers are the
+#: virtual machine's.
+TIER_UP_FLAGS = ("-O0", "-fPIC", "-shared")
+#: Evaluations of one Function after which :class:`TieredFunction` compiles it: a -O0 compile costs about
+#: 10^4 virtual-machine evaluations (~0.1 ms against ~10 ns per instruction, whatever the size of the
+#: Function; measured on the closed-loop step, 5507 instructions, and the corrected observer, 8629).
+TIER_UP_EVALUATIONS = 10_000
 
 
 class CompilerUnavailable(RuntimeError):
@@ -79,3 +97,43 @@ def compile_function(f: ca.Function, flags: tuple[str, ...] = DEFAULT_FLAGS) -> 
                 raise RuntimeError(f"compiling {f.name()} failed ({' '.join(cmd)}):\n{res.stderr}")
             os.replace(out, lib)
     return ca.external(f.name(), str(lib))
+
+
+class TieredFunction:
+    """A Function evaluated on CasADi's virtual machine until it has been evaluated often enough for a compile
+    (:data:`TIER_UP_FLAGS`, cached like :func:`compile_function`) to cost less than it saves, then compiled.
+
+    A just-in-time tier: callers that evaluate the same Function over many logs or runs ask
+    :meth:`for_evaluations` for the Function to use next; the count is of this process.
+
+    Parameters
+    ----------
+    f : casadi.Function
+    threshold : int, optional
+        Evaluations (this one included) from which the compiled Function is used (default
+        :data:`TIER_UP_EVALUATIONS`, read when the tier is made).
+    """
+
+    def __init__(self, f: ca.Function, threshold: int | None = None) -> None:
+        self.function = f
+        self.threshold = int(TIER_UP_EVALUATIONS if threshold is None else threshold)
+        self.vm_evaluations = 0
+        self.compiled: ca.Function | None = None
+
+    def compile(self, flags: tuple[str, ...] = TIER_UP_FLAGS) -> ca.Function:
+        """The compiled Function (built, or loaded from the cache, on first use)."""
+        if self.compiled is None:
+            log.info("compiling %s (%d evaluations so far)", self.function.name(), self.vm_evaluations)
+            self.compiled = compile_function(self.function, flags)
+        return self.compiled
+
+    def for_evaluations(self, n: int) -> ca.Function:
+        """The Function to evaluate ``n`` more times: compiled once the count reaches the threshold and a
+        compiler is present, else the original (whose count then grows by ``n``)."""
+        if self.compiled is None:
+            if self.vm_evaluations + n < self.threshold or not compiler_available():
+                self.vm_evaluations += n
+                return self.function
+            self.compile()
+        assert self.compiled is not None
+        return self.compiled

@@ -32,7 +32,6 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from workbench.core.model_files import ModelFileError, get_float, get_int, read_toml, require_keys
 from workbench.core.units import GRAVITY
@@ -170,6 +169,8 @@ def _to_origin_body(f_I: np.ndarray, t_I: np.ndarray, Rs: np.ndarray, c: np.ndar
 
 
 def _lowpass(x: np.ndarray, cfg: BaselineConfig) -> np.ndarray:
+    import scipy.signal  # on use: ~2 s of CPU to import
+
     sos = scipy.signal.butter(cfg.diff_order, cfg.diff_cutoff_hz, fs=cfg.rate_hz, output="sos")
     zi = scipy.signal.sosfilt_zi(sos)
     out = np.empty_like(x)

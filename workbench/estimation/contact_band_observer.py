@@ -48,7 +48,6 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import scipy.linalg
-import scipy.signal
 
 from workbench.core.model_files import ModelFileError, get_float, get_int, read_toml, require_keys
 from workbench.core.units import GRAVITY
@@ -201,6 +200,8 @@ def band_model(order: int, cutoff_hz: float, rms: float) -> tuple[np.ndarray, np
     ``w' = A w + B n`` with white ``n`` of intensity ``intensity`` (units^2 s) gives ``C w`` of RMS ``rms``
     (stationary), ``(A, B, C)`` the analog Butterworth low-pass of ``order`` at ``cutoff_hz`` (Hz).
     """
+    import scipy.signal  # on use: ~2 s of CPU to import
+
     b, a = scipy.signal.butter(order, 2 * np.pi * cutoff_hz, analog=True)
     A, B, C, _ = scipy.signal.tf2ss(b, a)
     P = scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T)

@@ -18,10 +18,9 @@ loop.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
-import control
 import numpy as np
 
 from workbench.estimation.observers import (
@@ -41,6 +40,9 @@ from workbench.estimation.observers import (
 )
 from workbench.model.quaternion import rotation_matrix
 from workbench.model.rigid_body import inv3
+
+if TYPE_CHECKING:  # python-control (with scipy.signal and matplotlib) costs ~3 s of CPU to import: on use
+    import control
 
 __all__ = [
     "build_corrected_update",
@@ -84,6 +86,8 @@ def velocity_error_transfers(
     ``v - v_corr = s X``; input corrected (second observer gains ``kp2``, ``kv2``, fed ``f_app + kp X``):
     ``(s + kv2/m) (F - kp X) / (m s^2 + kv2 s + kp2)``. Units (m/s)/N.
     """
+    import control
+
     kp2 = kp if kp2 is None else kp2
     kv2 = kv if kv2 is None else kv2
     s = control.tf("s")

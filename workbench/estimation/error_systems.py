@@ -39,15 +39,17 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
-import control
 import numpy as np
 
 from workbench.core.tolerances import ERROR_SYSTEM_IDENTITY_REL, INERTIA_PD_MIN
 from workbench.model.quaternion import kinematics_inertial, quat_conjugate, quat_multiply, skew
 from workbench.model.rigid_body import inv3
+
+if TYPE_CHECKING:  # python-control (with scipy.signal and matplotlib) costs ~3 s of CPU to import: on use
+    import control
 
 __all__ = [
     "Difference",
@@ -347,6 +349,8 @@ def force_estimator_transfer(m: float, kp: float, kv: float) -> control.Transfer
     The transfer function is built from the derived :func:`force_error_system` (A = df/dx, B = df/df0,
     C = kp [1 0]) with python-control, not from the printed formula.
     """
+    import control
+
     f0 = ca.SX.sym("f0")
     sys = force_error_system(m, kp, kv, f0)
     ss = linearise(sys, f0, output=float(_gain(kp, "kp")) * sys.states[0])
@@ -375,6 +379,8 @@ def linearise(
     keep : sequence of str, optional
         States to keep (the rest are dropped, e.g. ``e0`` whose linearised rate is identically zero).
     """
+    import control
+
     at = dict(at or {})
     x0 = ca.DM([at.get(n, 0.0) for n in system.state_names])
     u0 = ca.DM.zeros(inputs.shape[0])

@@ -67,6 +67,7 @@ import numpy as np
 import scipy.linalg
 
 from workbench.core.tolerances import ATTITUDE_NORM_MAX, ATTITUDE_NORM_MIN
+from workbench.estimation.accumulate import accumulate_rows
 from workbench.estimation.observer_config import (
     SIGN_MODES,
     EstimatorConfig,
@@ -700,10 +701,6 @@ def cached_function(key: tuple[Any, ...], build: Any) -> ca.Function:
     return _FUNCTION_CACHE[key]
 
 
-def _mapaccum(fun: ca.Function, n: int) -> ca.Function:
-    return cached_function(("mapaccum", fun.name(), id(fun), n), lambda: fun.mapaccum(f"{fun.name()}_run", n))
-
-
 def log_inputs(signals: Mapping[str, np.ndarray], name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``position_measured`` (N, 3), ``attitude_measured`` (N, 4) and ``wrench_applied`` (N, 6) of a log, as
     float arrays; a missing signal or a wrong shape raises, naming ``name`` and what was expected."""
@@ -743,9 +740,9 @@ def run_from_row(
     no information: they repeat the first update's outputs (the initial state for ``state_next``) with the
     ``fault`` flag (column 0 of ``flags``) raised, so a log that starts with bad rows neither predicts blind
     nor yields NaN."""
-    n = P.shape[0]
-    res = _mapaccum(fun, n - k0)(x0, P[k0:].T, Q[k0:].T, W[k0:].T)
-    out = {name: np.array(r).T for name, r in zip(fun.name_out(), res, strict=True)}
+    # In chunks, compiled once run often enough (same numbers): workbench.estimation.accumulate.
+    res = accumulate_rows(fun, x0, [P[k0:], Q[k0:], W[k0:]])
+    out = dict(zip(fun.name_out(), res, strict=True))
     if k0:
         for name, arr in out.items():
             head = np.repeat(x0[None, :] if name == "state_next" else arr[:1], k0, axis=0)

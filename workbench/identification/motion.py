@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-import scipy.signal as sig
 
 from workbench.core.units import GRAVITY
 from workbench.identification.errors import IdentificationInputError
@@ -156,6 +155,8 @@ def motion_from_log(
     -------
     Motion
     """
+    import scipy.signal as sig  # on use: ~2 s of CPU to import
+
     n = log.n_samples
     dt = log.dt
     rate = 1.0 / dt

@@ -49,7 +49,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.signal as sig
 
 from workbench.core.units import GRAVITY
 from workbench.identification.log_format import IdentificationLog
@@ -207,6 +206,8 @@ class PlausibilityReport:
 
 def _prefilter_impulse(prefilter: FilterKind, rate_hz: float, cutoff_hz: float, length: int) -> np.ndarray:
     """Impulse response of the pose prefilter, centred (zero-phase) or causal, ``length`` samples."""
+    import scipy.signal as sig  # on use: ~2 s of CPU to import
+
     x = np.zeros(length)
     if prefilter == "elliptic":
         x[length // 2] = 1.0
@@ -249,6 +250,8 @@ def noise_gain(
     float
         ``sum h_k^2`` of the path's impulse response (output variance per unit input variance).
     """
+    import scipy.signal as sig  # on use: ~2 s of CPU to import
+
     h = _prefilter_impulse(prefilter, rate_hz, cutoff_hz, _impulse_length(rate_hz, cutoff_hz))
     for _ in range(differences):
         h = np.diff(h, prepend=0.0)
@@ -258,6 +261,8 @@ def noise_gain(
 
 
 def _low_band_filter(rate_hz: float, band_hz: float) -> np.ndarray:
+    import scipy.signal as sig  # on use: ~2 s of CPU to import
+
     return np.asarray(sig.butter(4, band_hz, fs=rate_hz, output="sos"))
 
 
@@ -268,6 +273,8 @@ def estimate_sensor_noise(log: IdentificationLog) -> SensorNoise:
     coordinate over the filter's noise gain is its noise standard deviation. The figures returned are
     the RMS over the three position axes (m) and the three rotation-vector axes (rad).
     """
+    import scipy.signal as sig  # on use: ~2 s of CPU to import
+
     rate = log.rate_hz
     sos = np.asarray(
         sig.butter(
@@ -449,6 +456,8 @@ def assess_plausibility(
     PlausibilityReport
         ``problems`` lists every reason not to trust the estimate (empty: trustworthy).
     """
+    import scipy.signal as sig  # on use: ~2 s of CPU to import
+
     noise = estimate_sensor_noise(log) if noise is None else noise
     nan6 = np.full(6, math.nan)
     physics = _physics_problems(result)

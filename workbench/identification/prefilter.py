@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.signal as sig
 
 from workbench.identification.errors import IdentificationInputError
 
@@ -46,6 +45,8 @@ def elliptic_prefilter(rate_hz: float, cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> 
     An even-order elliptic filter sits at the bottom of its passband ripple at DC; scaling it to unit DC
     gain keeps constant offsets (gravity, a static attitude) exact.
     """
+    import scipy.signal as sig  # on use: ~2 s of CPU to import
+
     _check_cutoff(rate_hz, cutoff_hz)
     sos = sig.ellip(
         ELLIPTIC_ORDER, ELLIPTIC_RIPPLE_DB, ELLIPTIC_STOPBAND_DB, cutoff_hz, fs=rate_hz, output="sos"
@@ -55,6 +56,8 @@ def elliptic_prefilter(rate_hz: float, cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> 
 
 def butterworth_prefilter(rate_hz: float, cutoff_hz: float = DEFAULT_CUTOFF_HZ) -> np.ndarray:
     """The online prefilter (2.5.4): causal 5th-order Butterworth low-pass, second-order sections."""
+    import scipy.signal as sig  # on use: ~2 s of CPU to import
+
     _check_cutoff(rate_hz, cutoff_hz)
     return np.asarray(sig.butter(BUTTERWORTH_ORDER, cutoff_hz, fs=rate_hz, output="sos"))
 
@@ -65,6 +68,8 @@ def group_delay_samples(sos: np.ndarray, rate_hz: float, band_hz: float) -> floa
     For the 5th-order Butterworth at 42.5 Hz and 500 Hz this is about 6 samples (12 ms); the thesis
     accounted for "approximately 7 samples (14 ms)" (2.5.4).
     """
+    import scipy.signal as sig  # on use: ~2 s of CPU to import
+
     w = np.linspace(0.0, band_hz, 64)[1:]
     b, a = sig.sos2tf(sos)
     _, gd = sig.group_delay((b, a), w=w, fs=rate_hz)

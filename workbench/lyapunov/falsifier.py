@@ -7,7 +7,7 @@ arithmetic when the domain has no equalities.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -21,6 +21,19 @@ from workbench.lyapunov.polynomial import Polynomial
 from workbench.lyapunov.results import Counterexample
 
 __all__ = ["falsify"]
+
+
+def _at_point(p: Polynomial) -> Callable[[npt.NDArray[np.float64]], float]:
+    """``float(p.evaluate(z))`` at one point ``z``, with the float64 evaluator built once: the optimiser
+    calls it thousands of times, and :meth:`Polynomial.evaluate` rebuilds the evaluator on every call (the
+    same evaluator, so the same numbers)."""
+    g = p.evaluator()
+    n = p.nvars
+
+    def at(z: npt.NDArray[np.float64]) -> float:
+        return float(g(np.asarray(z, dtype=np.float64).reshape(1, n))[0])
+
+    return at
 
 
 def _domain_violation(
@@ -135,14 +148,16 @@ def falsify(
     v_vals = vp.evaluate(pts) / dist2
     lo, hi = center - radius, center + radius
     bounds = list(zip(lo, hi, strict=True))
-    cons: list[dict[str, Any]] = [
-        {"type": "ineq", "fun": (lambda z, g=g: float(g.evaluate(z)))} for g in gs
-    ] + [{"type": "eq", "fun": (lambda z, h=h: float(h.evaluate(z)))} for h in hs]
+    cons: list[dict[str, Any]] = [{"type": "ineq", "fun": _at_point(g)} for g in gs] + [
+        {"type": "eq", "fun": _at_point(h)} for h in hs
+    ]
 
     def scaled(p: Polynomial, sign: float) -> Any:
+        at = _at_point(p)
+
         def fun(z: npt.NDArray[np.float64]) -> float:
             d2 = max(float(np.sum((z - center) ** 2)), rmin**2)
-            return sign * float(p.evaluate(z)) / d2
+            return sign * at(z) / d2
 
         return fun
 

@@ -18,7 +18,6 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 from scipy.special import gammaln
-from scipy.stats import beta as beta_dist
 
 from workbench.core.errors import BadInputError, UntrustworthyResultError
 from workbench.lyapunov.polynomial import Polynomial
@@ -174,6 +173,8 @@ def sublevel_size(
     UntrustworthyResultError
         If the set is unbounded along a scanned ray, or meets a face of the sampling box.
     """
+    from scipy.stats import beta as beta_dist  # on use: ~2 s of CPU to import
+
     if not (math.isfinite(rho) and rho >= 0):
         raise BadInputError(f"sublevel_size: rho must be finite and >= 0, got {rho!r}")
     if not 0 < confidence < 1:

@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import scipy.signal as sig
 
 from workbench.simulation.simulate import Excitation
 
@@ -79,6 +78,8 @@ def prbs_channels(
     ndarray, shape (n_samples, n_channels)
         Row ``k`` is held over ``[t_k, t_k+1)``; row 0 is exactly zero (the filter starts at rest).
     """
+    import scipy.signal as sig  # on use: ~2 s of CPU to import
+
     if isinstance(n_samples, bool) or not isinstance(n_samples, int | np.integer) or n_samples < 1:
         raise ValueError(f"prbs_channels: n_samples must be an integer >= 1, got {n_samples!r}")
     if not (math.isfinite(rate_hz) and rate_hz > 0):

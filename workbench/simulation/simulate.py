@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 from tqdm import tqdm
 
-from workbench.core.compiled import compile_function, compiler_available
+from workbench.core.compiled import TieredFunction, compile_function
 from workbench.core.errors import BadInputError, UntrustworthyResultError
 from workbench.core.file_checks import atomic_writer, write_npz_atomic
 from workbench.model.controller import ControllerModel, zero_controller
@@ -50,8 +50,6 @@ log = logging.getLogger(__name__)
 
 #: Steps per mapaccum chunk: long enough to amortise the call, short enough for a live progress bar.
 CHUNK_STEPS = 2500
-#: Work (steps x instructions) above which :func:`simulate` compiles the loop by default (~1 s of VM time).
-COMPILE_MIN_WORK = 150_000_000
 #: Runs longer than this (steps) show a progress bar.
 PROGRESS_MIN_STEPS = 50_000
 #: Signals every simulation result file must hold (what ``workbench summary`` and the studies read).
@@ -426,31 +424,77 @@ def initial_measurement(scn: Scenario, x0: np.ndarray, noise0: np.ndarray) -> np
     return np.array(f(x0, noise0)).ravel()
 
 
+class _Loop:
+    """One built closed loop shared by every :class:`Simulator` of the process with the same loop
+    (:func:`_loop_key`): the step Function in its tiers (virtual machine until run often enough, then
+    compiled; :class:`~workbench.core.compiled.TieredFunction`), its -O2 compile when one is asked for, and
+    the accumulated maps per Function and chunk length."""
+
+    def __init__(self, scn: Scenario) -> None:
+        self.step, self.names = build_step(scn)
+        self.step_hash = hashlib.sha256(self.step.serialize().encode()).hexdigest()[:16]
+        self.tiers = TieredFunction(self.step)
+        self.optimised: ca.Function | None = None
+        self.chunks: dict[tuple[int, int], tuple[Any, Any, list[np.ndarray], list[np.ndarray]]] = {}
+
+    def compiled_step(self) -> ca.Function:
+        """The step compiled with the default (optimising) flags, built or loaded on first use."""
+        if self.optimised is None:
+            self.optimised = compile_function(self.step)
+        return self.optimised
+
+
+#: Built closed loops of this process, by :func:`_loop_key`, most recently used last. Building a loop and its
+#: accumulated maps costs more than a short run; studies run the same loop with other inputs many times.
+_LOOPS: dict[tuple[object, ...], _Loop] = {}
+#: How many built loops :data:`_LOOPS` keeps.
+LOOP_CACHE_SIZE = 8
+
+
+def _shared_loop(scn: Scenario) -> _Loop:
+    """The process's built loop for ``scn`` (built on first use; see :data:`_LOOPS`)."""
+    key = _loop_key(scn)
+    loop = _LOOPS.pop(key, None)
+    if loop is None:
+        loop = _Loop(scn)
+        while len(_LOOPS) >= LOOP_CACHE_SIZE:
+            _LOOPS.pop(next(iter(_LOOPS)))
+    _LOOPS[key] = loop
+    return loop
+
+
 class Simulator:
     """A scenario's closed loop, built (and optionally compiled) once, run as often as needed.
 
     Building costs tens of milliseconds (the symbolic loop, the accumulated map, and a compile when asked
-    for); :meth:`run` then costs only the evaluation. Runs are evaluated through CasADi's zero-copy buffer
-    interface on NumPy arrays.
+    for); :meth:`run` then costs only the evaluation. Simulators of the same loop (equal plant, controller,
+    sensor, contact, rate, substeps, delay and gravity; see :meth:`with_inputs`) share one build within the
+    process. Runs are evaluated through CasADi's zero-copy buffer interface on NumPy arrays.
 
     Parameters
     ----------
     scn : Scenario
     compiled : bool, optional
         Evaluate the loop as compiled C (:func:`workbench.core.compiled.compile_function`, cached) instead of
-        CasADi's virtual machine; both give the same numbers to rounding. By default, compile when the run
-        is long enough (``COMPILE_MIN_WORK``) for the one-off compile to pay and a compiler is present.
+        CasADi's virtual machine; both give the same numbers to rounding. By default, compile (quickly,
+        :class:`~workbench.core.compiled.TieredFunction`) once the loop's updates in this process, this run's
+        included, reach :data:`~workbench.core.compiled.TIER_UP_EVALUATIONS` (one long run, or many short runs
+        of the same loop) and a compiler is present; until then, run on the virtual machine.
     """
 
     def __init__(self, scn: Scenario, compiled: bool | None = None) -> None:
         self.scenario = scn
-        step, self.names = build_step(scn)
-        self.step_hash = hashlib.sha256(step.serialize().encode()).hexdigest()[:16]
-        if compiled is None:
-            compiled = scn.n_steps * step.n_instructions() >= COMPILE_MIN_WORK and compiler_available()
-        self.compiled = bool(compiled)
-        self._step = compile_function(step) if compiled else step
-        self._chunks: dict[int, tuple[Any, Any, list[np.ndarray], list[np.ndarray]]] = {}
+        self._loop = _shared_loop(scn)
+        self.names = self._loop.names
+        self.step_hash = self._loop.step_hash
+        self._mode = compiled
+        if compiled:
+            self._loop.compiled_step()
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the next run is evaluated compiled (by default: once the loop has been compiled)."""
+        return self._mode if self._mode is not None else self._loop.tiers.compiled is not None
 
     def with_inputs(self, scn: Scenario) -> Simulator:
         """A simulator for ``scn`` sharing this one's built loop, when only the loop's inputs differ.
@@ -470,10 +514,20 @@ class Simulator:
         other.scenario = scn
         return other
 
-    def _chunk(self, n: int) -> tuple[Any, Any, list[np.ndarray], list[np.ndarray]]:
-        """The accumulated map over ``n`` updates with its argument and result buffers."""
-        if n not in self._chunks:
-            f = self._step.mapaccum("run", n, 5)
+    def _step_for(self, n_steps: int) -> tuple[ca.Function, bool]:
+        """The step Function to run ``n_steps`` updates with, and whether it is compiled (see ``compiled`` of
+        the class)."""
+        loop = self._loop
+        if self._mode is None:
+            f = loop.tiers.for_evaluations(n_steps)
+            return f, f is not loop.step
+        return (loop.compiled_step(), True) if self._mode else (loop.step, False)
+
+    def _chunk(self, step: ca.Function, n: int) -> tuple[Any, Any, list[np.ndarray], list[np.ndarray]]:
+        """The accumulated map of ``step`` over ``n`` updates with its argument and result buffers."""
+        chunks = self._loop.chunks
+        if (id(step), n) not in chunks:
+            f = step.mapaccum("run", n, 5)
             buf: Any
             buf, trigger = f.buffer()
             # CasADi is column-major: an (rows x cols) argument is a C-ordered (cols, rows) array.
@@ -483,8 +537,8 @@ class Simulator:
                 buf.set_arg(i, memoryview(a))
             for i, r in enumerate(res):
                 buf.set_res(i, memoryview(r))
-            self._chunks[n] = (buf, trigger, args, res)
-        return self._chunks[n]
+            chunks[(id(step), n)] = (buf, trigger, args, res)
+        return chunks[(id(step), n)]
 
     def run(self, progress: bool | None = None, seed: int | None = None) -> SimulationResult:
         """Simulate and return the signals.
@@ -513,11 +567,12 @@ class Simulator:
             np.zeros(6),
         ]
         data = np.empty((N, sum(k for _, k in self.names)))
+        step, compiled = self._step_for(N)
         show = (N >= PROGRESS_MIN_STEPS) if progress is None else progress
         with tqdm(total=N, unit="step", disable=not show, desc=scn.name, leave=False) as bar:
             for k0 in range(0, N, CHUNK_STEPS):
                 n = min(CHUNK_STEPS, N - k0)
-                _, trigger, args, res = self._chunk(n)
+                _, trigger, args, res = self._chunk(step, n)
                 for i in range(5):
                     args[i][...] = accum[i]
                 args[5][...] = environment_samples(scn, k0, n).T
@@ -555,10 +610,21 @@ class Simulator:
             },
             "flotor_theta": scn.flotor.theta.tolist(),
             "controller": scn.controller.name,
-            "compiled": self.compiled,
+            "compiled": compiled,
             "step_hash": self.step_hash,
         }
         return SimulationResult(scn.name, signals, meta)
+
+
+def _loop_key(scn: Scenario) -> tuple[object, ...]:
+    """What :func:`build_step` bakes into the loop: :func:`_loop_signature`'s values with the controller's
+    signal layout (equal keys build equal loops)."""
+    ctrl = scn.controller
+    return (
+        *(v for _, v in _loop_signature(scn)),
+        ctrl.uses_plant_state,
+        tuple(ctrl.signal_names),
+    )
 
 
 def _loop_signature(scn: Scenario) -> tuple[tuple[str, object], ...]:
