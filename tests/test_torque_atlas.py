@@ -298,3 +298,95 @@ def test_package_facade_exports_every_name() -> None:
     for name in ("AtlasConfig", "run_cells", "analyse_cell", "sample_initial_states", "rk4_step", "cell_job"):
         assert name in ta.__all__
     assert ta.certified_eigenvalues is certified_eigenvalues and ta.lmi_certificate is lmi_certificate
+
+
+def _kernels_or_skip() -> None:
+    from workbench.studies.atlas import kernels
+
+    if kernels.library() is None:
+        pytest.skip("no C compiler: the atlas runs its numpy RK4 (nothing to compare)")
+
+
+@pytest.mark.parametrize("n", [1, 2, 33, 70])
+def test_compiled_rk4_is_the_numpy_rk4_bit_for_bit(n: int) -> None:
+    from workbench.studies.atlas.kernels import rk4_batch
+
+    _kernels_or_skip()
+    X0 = ta.sample_initial_states(n, seed=3) * np.array([3.0, 3, 3, 1, 1, 1, 1])[:, None]
+    for omega, renorm in ((None, False), (np.array([0.3, -0.2, 0.7]), False), (None, True)):
+        Y = X0.copy()
+        for _ in range(25):
+            Y = ta.rk4_step(Y, 0.3, 0.6, 0.05, omega)
+            if renorm:
+                Y[3:7] /= np.linalg.norm(Y[3:7], axis=0)
+        Z = rk4_batch(X0, 0.3, 0.6, 0.05, 25, omega, renormalise=renorm)
+        assert Z is not None and np.array_equal(Y, Z)
+
+
+def test_compiled_axis_return_map_is_the_numpy_loop(monkeypatch: pytest.MonkeyPatch) -> None:
+    from workbench.studies.atlas import runaway
+
+    _kernels_or_skip()
+    p = np.geomspace(0.9, 30.0, 9)
+    fast = runaway._poincare_axis(1 / 16, 0.3, p, 5e-3)
+    monkeypatch.setattr(runaway, "axis_return_map", lambda *a: None)
+    slow = runaway._poincare_axis(1 / 16, 0.3, p, 5e-3)
+    assert np.isfinite(fast[0]).sum() >= 5  # turning states return; a slow one stops turning (NaN)
+    for a, b in zip(fast, slow, strict=True):
+        assert np.array_equal(a, b, equal_nan=True)
+
+
+def test_compiled_physical_rk4_is_the_numpy_loop() -> None:
+    from workbench.studies.atlas.kernels import physical_rk4_batch
+    from workbench.studies.atlas.side_studies import _physical_rhs
+
+    _kernels_or_skip()
+    J = np.array([[1.1e-3, 2e-5, -1e-5], [2e-5, 0.9e-3, 3e-5], [-1e-5, 3e-5, 1.4e-3]])
+    Jinv = np.linalg.inv(J)
+    kp, kv = 0.16, 0.45
+    tau = 0.5 * kp * 0.6 * np.linalg.solve(J, np.array([0.0, 0.6, 0.8]))
+    X = ta.sample_initial_states(300, seed=5)
+    X[0:3] *= kv
+    h = 0.1 * 2 * 0.9e-3 / kv
+    Y = X.copy()
+    for _ in range(40):
+        k1 = _physical_rhs(Y, J, Jinv, kp, kv, tau)
+        k2 = _physical_rhs(Y + 0.5 * h * k1, J, Jinv, kp, kv, tau)
+        k3 = _physical_rhs(Y + 0.5 * h * k2, J, Jinv, kp, kv, tau)
+        k4 = _physical_rhs(Y + h * k3, J, Jinv, kp, kv, tau)
+        Y = Y + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    Z = physical_rk4_batch(X, Jinv, kp, kv, tau, h, 40)
+    assert Z is not None and np.array_equal(Y, Z)
+
+
+def test_identity_region_proves_the_heavily_damped_cell() -> None:
+    # zeta = 1000: the SOS margin ~ r = 2.5e-7 is below the solver's accuracy; the identity proof is not
+    r, sigma = 1 / (4 * 1000.0**2), 0.5
+    rho = ta.analytic_roa_level(r, sigma)
+    assert rho is not None
+    reg = ta.analytic_identity_region(r, sigma, rho * (1 - 1e-3))
+    assert reg.validated and reg.inside_hemisphere and reg.method == "identity"
+    # lambda_max of V_a's matrix [[1, -1/2], [-1/2, 1/2]] (x I3) is (3 + sqrt 5) / 4
+    assert reg.ball_radius == pytest.approx(math.sqrt(reg.rho / ((3 + math.sqrt(5)) / 4)), rel=1e-9)
+    # beyond the analytic level e0 > r fails somewhere on the level set: nothing may be proved
+    assert not ta.analytic_identity_region(r, sigma, rho * 1.2).validated
+
+
+def test_local_pool_runs_jobs_and_reports_errors() -> None:
+    with ta.local_pool(2) as pool:
+        futs = [pool.submit(math.factorial, k) for k in (5, 6)]
+        assert [f.result() for f in futs] == [120, 720]
+    with ta.local_pool(1) as pool:
+        fut = pool.submit(math.sqrt, -1.0)
+        with pytest.raises(ValueError, match="math domain"):
+            fut.result()
+    with pytest.raises(ValueError, match="workers must be >= 1"), ta.local_pool(0):
+        pass
+
+
+def test_expected_cost_puts_sos_cells_first() -> None:
+    cfg = ta.AtlasConfig.create(False)
+    lmi_cell = ta.cell_spec(1.0, 0.5)  # stable, r = 1/4: V_a and the LMI candidate
+    va_cell = ta.cell_spec(10.0, 0.5)  # stable, r < 1/16: V_a only
+    unstable = ta.cell_spec(0.1, 0.5)
+    assert ta.expected_cost(lmi_cell, cfg) > ta.expected_cost(va_cell, cfg) > ta.expected_cost(unstable, cfg)

@@ -5,9 +5,11 @@ Run as ``python -m workbench.studies.atlas OUT_DIR [--quick]`` (:mod:`~workbench
 The modules, bottom up: :mod:`~workbench.studies.atlas.numbers` (the shape numbers, grids and one cell's
 parameters), :mod:`~workbench.studies.atlas.system` (the scaled error system and its checks),
 :mod:`~workbench.studies.atlas.regional` (analytic and SOS regions of attraction),
-:mod:`~workbench.studies.atlas.simulation` (batch RK4 evidence), :mod:`~workbench.studies.atlas.runaway`
+:mod:`~workbench.studies.atlas.simulation` (batch RK4 evidence), :mod:`~workbench.studies.atlas.kernels`
+(the same RK4 compiled, bit for bit), :mod:`~workbench.studies.atlas.runaway`
 (the global refutation), :mod:`~workbench.studies.atlas.cell` (one cell),
-:mod:`~workbench.studies.atlas.sweep` (the dask sweep), :mod:`~workbench.studies.atlas.side_studies`
+:mod:`~workbench.studies.atlas.sweep` (the sweep on a forked pool or dask),
+:mod:`~workbench.studies.atlas.side_studies`
 (general inertia, rotating body) and :mod:`~workbench.studies.atlas.section` (the document and the report
 section). The local certificates of a matrix are generic and live in
 :mod:`workbench.lyapunov.linear_stability` (re-exported here).
@@ -80,6 +82,7 @@ from workbench.studies.atlas.numbers import (
 )
 from workbench.studies.atlas.regional import (
     SOSRegion,
+    analytic_identity_region,
     analytic_lyapunov_matrix,
     analytic_roa_level,
     capture_sets,
@@ -98,7 +101,7 @@ from workbench.studies.atlas.simulation import (
     sample_initial_states,
     simulate_batch,
 )
-from workbench.studies.atlas.sweep import atlas_cells, cell_job, run_cells
+from workbench.studies.atlas.sweep import atlas_cells, cell_job, expected_cost, local_pool, run_cells
 from workbench.studies.atlas.system import (
     equivariance_residual,
     printed_conjugacy_residual,
@@ -128,6 +131,7 @@ __all__ = [
     "SOSRegion",
     "SimulationResult",
     "analyse_cell",
+    "analytic_identity_region",
     "analytic_lyapunov_matrix",
     "analytic_roa_level",
     "atlas_cells",
@@ -139,8 +143,10 @@ __all__ = [
     "critical_torque_fraction",
     "damping_ratio",
     "equivariance_residual",
+    "expected_cost",
     "general_inertia_study",
     "lmi_certificate",
+    "local_pool",
     "main",
     "periodic_orbit",
     "printed_conjugacy_residual",

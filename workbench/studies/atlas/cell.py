@@ -23,6 +23,7 @@ from workbench.lyapunov.linear_stability import certified_eigenvalues, lmi_certi
 from workbench.studies.atlas.numbers import CellSpec, critical_torque_fraction
 from workbench.studies.atlas.regional import (
     SOSRegion,
+    analytic_identity_region,
     analytic_lyapunov_matrix,
     analytic_roa_level,
     capture_sets,
@@ -36,7 +37,7 @@ from workbench.studies.atlas.system import scaled_linearisation
 __all__ = ["FORMAT_VERSION", "AtlasConfig", "analyse_cell"]
 
 #: Version of the cell-file format (part of :meth:`AtlasConfig.digest`).
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 
 
 @dataclass(frozen=True)
@@ -103,6 +104,10 @@ def analyse_cell(spec: CellSpec, config: AtlasConfig) -> dict[str, Any]:
                 r, sigma, analytic_lyapunov_matrix(), "analytic", levels=[rho_a * (1 - 1e-3)]
             )
             regions.append(reg)
+            if not reg.validated:
+                # heavily damped cells: the SOS margin is below the solver's accuracy; the identity
+                # proof separates the scales (analytic_identity_region)
+                regions.append(analytic_identity_region(r, sigma, rho_a * (1 - 1e-3)))
         # for zeta > 2 (r < 1/16) the LMI candidate certified no more than V_a in the full sweep: skip it
         if lmi is not None and ((config.lmi_sos and r >= 1 / 16) or rho_a is None):
             P = lmi.P / float(np.linalg.eigvalsh(lmi.P)[-1])
@@ -165,6 +170,8 @@ def analyse_cell(spec: CellSpec, config: AtlasConfig) -> dict[str, Any]:
         "sos_regions": [
             {
                 "candidate": reg.candidate,
+                "method": reg.method,
+                "note": reg.note,
                 "rho": reg.rho,
                 "validated": reg.validated,
                 "inside_hemisphere": reg.inside_hemisphere,

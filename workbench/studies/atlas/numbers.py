@@ -31,7 +31,7 @@ __all__ = [
     "stiffness_number",
 ]
 
-#: Damping numbers of the atlas (issue #8), ``zeta = kv / (2 sqrt(kp))``.
+#: Damping numbers of the atlas, ``zeta = kv / (2 sqrt(kp))``.
 DAMPING_GRID: tuple[float, ...] = (0.1, 0.5, 1.0, 2.0, 4.0, 10.0, 100.0, 1000.0)
 #: Torque fractions ``sigma = |J tau0| / (kp / 2)``.
 TORQUE_GRID: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95)

@@ -30,6 +30,7 @@ from workbench.studies.atlas.numbers import TORQUE_AXIS
 
 __all__ = [
     "SOSRegion",
+    "analytic_identity_region",
     "analytic_lyapunov_matrix",
     "analytic_roa_level",
     "capture_sets",
@@ -114,6 +115,10 @@ class SOSRegion:
     n_solves : int
     solve_time_s : float
     rho_tried : tuple of (float, bool)
+    method : str
+        ``"sos"`` (:func:`sos_region_of_attraction`) or ``"identity"`` (:func:`analytic_identity_region`).
+    note : str
+        Why the last failed level failed (the exact check's reason, with the solver's Gram margin).
     """
 
     candidate: str
@@ -125,6 +130,8 @@ class SOSRegion:
     n_solves: int
     solve_time_s: float
     rho_tried: tuple[tuple[float, bool], ...] = ()
+    method: str = "sos"
+    note: str = ""
 
 
 def _max_e_norm(P: np.ndarray, rho: float, sigma: float) -> float:
@@ -165,6 +172,7 @@ def sos_region_of_attraction(
     marg = polynomial_from_sx(LYAPUNOV_EPSILON * min(1.0, r) * ca.sumsqr(z), x)
     n = 7
     tried: list[tuple[float, bool]] = []
+    notes: list[str] = []
     t_solve = 0.0
 
     def attempt(rho: float) -> bool:
@@ -187,6 +195,12 @@ def sos_region_of_attraction(
         t_solve += time.perf_counter() - t0
         ok = cert.proved and _max_e_norm(P, rho, sigma) < 1.0
         tried.append((rho, bool(ok)))
+        if not ok:
+            notes.append(
+                f"level {rho:.4g}: solver Gram margin "
+                f"{sol.objective if sol.objective is not None else float('nan'):.3g} "
+                f"(eps = {LYAPUNOV_EPSILON * min(1.0, r):.3g}); {cert.reason or 'outside |e| < 1'}"
+            )
         return ok
 
     best = 0.0
@@ -219,6 +233,99 @@ def sos_region_of_attraction(
         len(tried),
         t_solve,
         tuple(tried),
+        "sos",
+        notes[-1] if notes else "",
+    )
+
+
+def analytic_identity_region(r: float, sigma: float, rho: float) -> SOSRegion:
+    """The ``V_a`` region at level ``rho`` proved by its derivative identity and a degree-2 S-procedure.
+
+    Where ``r`` is tiny the SOS program of :func:`sos_region_of_attraction` asks the solver for a Gram
+    margin far below its accuracy (the decrease ``r |dm|^2`` is of size ``r``). This proof separates the
+    scales. In the shifted coordinates, with the float ``r``, ``sigma``, ``c`` taken exactly:
+
+    1. the identity ``V_a' = -r |dm|^2 - (e0 - r) |u|^2`` (``u = dm - de``) as an equality of exact
+       rational polynomials;
+    2. an SOS certificate that ``e0^2 - (r + kappa)^2 - s1 (rho - V_a) - lam h`` is SOS (constants
+       ``s1 >= 0`` and ``lam``, ``h = 0`` the sphere), so ``e0^2 >= (r + kappa)^2`` and, with ``e0 >= 0``,
+       ``e0 >= r + kappa`` on ``K = {V_a <= rho} cap S^3 cap {e0 >= 0}``; ``kappa`` is half the analytic gap
+       ``sqrt(1 - (sigma + 2 sqrt(rho))^2) - r`` (a constant ``s1`` suffices exactly below that bound);
+    3. the exact inequality ``(r - 2 eps)(kappa - eps) >= eps^2``, which makes ``r |dm|^2 + kappa |u|^2 -
+       eps |z|^2`` positive semidefinite (``|de|^2 = |dm - u|^2``).
+
+    Together: ``-V_a' - eps |z|^2 >= 0`` on ``K`` with the margin ``eps = LYAPUNOV_EPSILON min(1, r)`` of
+    the SOS path, the same statement. Items 1 and 2 are one program validated by
+    :func:`workbench.lyapunov.validate`; item 3 is checked in fractions.
+    """
+    n = 7
+    xs = [Polynomial.variable(n, i) for i in range(n)]
+    R, S = Fraction(r), Fraction(sigma)
+    c = Fraction(math.sqrt(1 - sigma**2))
+    dm, de = xs[0:3], xs[4:7]
+    nz = (Fraction(0), Fraction(0), Fraction(1))
+    m = [dm[i] + S * nz[i] for i in range(3)]
+    e = [de[i] + S * nz[i] for i in range(3)]
+    e0 = xs[3] + c
+    u = [m[i] - e[i] for i in range(3)]
+    cross = [e[1] * u[2] - e[2] * u[1], e[2] * u[0] - e[0] * u[2], e[0] * u[1] - e[1] * u[0]]
+    field_ = [
+        *[(S * nz[i] - e[i]) * R for i in range(3)],
+        -(e[0] * u[0] + e[1] * u[1] + e[2] * u[2]),
+        *[e0 * u[i] + cross[i] for i in range(3)],
+    ]
+    half = Fraction(1, 2)
+    V = sum((dm[i] * dm[i] + u[i] * u[i] for i in range(3)), Polynomial(n)) * half
+    uu = sum((u[i] * u[i] for i in range(3)), Polynomial(n))
+    dd = sum((dm[i] * dm[i] for i in range(3)), Polynomial(n))
+    claim = -(dd * R) - (e0 - R) * uu
+    h = xs[3] * xs[3] + xs[3] * (2 * c) + xs[6] * (2 * S) + sum((d * d for d in de), Polynomial(n))
+    eps = Fraction(LYAPUNOV_EPSILON) * min(Fraction(1), R)
+    bound = 1 - (sigma + 2 * math.sqrt(rho)) ** 2
+    kappa = Fraction((math.sqrt(bound) - r) / 2) if bound > 0 else Fraction(0)
+    P = analytic_lyapunov_matrix()
+    t0 = time.perf_counter()
+    ok_scalar = kappa > eps and R > 2 * eps and (R - 2 * eps) * (kappa - eps) >= eps * eps
+    proved = False
+    note = ""
+    if ok_scalar:
+        prog = SOSProgram(n)
+        s1, _ = prog.new_sos_poly(monomials_up_to(n, 0, 0), "s1")
+        lam, _ = prog.new_free_poly(monomials_up_to(n, 0, 0), "lam")
+        expr = (
+            LinPoly.from_polynomial(e0 * e0 - (R + kappa) * (R + kappa))
+            - s1.times(Polynomial.constant(n, Fraction(rho)) - V)
+            - lam.times(h)
+        )
+        prog.add_sos(expr, "e0_bound")
+        prog.add_equality(LinPoly.from_polynomial(V.lie_derivative(field_) - claim), "identity")
+        prog.maximize_gram_margin(1.0)
+        sol = prog.solve()
+        cert = validate(
+            prog,
+            sol,
+            f"V_a' = -r|dm|^2 - (e0 - r)|u|^2; e0^2 >= (r + {float(kappa):.4g})^2 on {{V_a <= {rho!r}}}",
+        )
+        proved = cert.proved and _max_e_norm(P, rho, sigma) < 1.0
+        note = "" if proved else cert.reason
+    else:
+        note = f"no kappa: (r - 2 eps)(kappa - eps) >= eps^2 fails (kappa = {float(kappa):.3g})"
+    t_solve = time.perf_counter() - t0
+    best = rho if proved else 0.0
+    lmax = float(np.linalg.eigvalsh(P)[-1])
+    ball = math.sqrt(best / lmax) * (1 - 1e-12) if best > 0 else 0.0
+    return SOSRegion(
+        "analytic",
+        P,
+        best,
+        proved,
+        ball,
+        proved,
+        1 if ok_scalar else 0,
+        t_solve,
+        ((rho, proved),),
+        "identity",
+        note,
     )
 
 

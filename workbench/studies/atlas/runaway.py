@@ -17,9 +17,13 @@ import numpy as np
 import numpy.typing as npt
 import scipy.linalg
 
+from workbench.studies.atlas.kernels import axis_return_map, rk4_batch
 from workbench.studies.atlas.simulation import rk4_step
 
 __all__ = ["periodic_orbit", "runaway_counterexample"]
+
+#: Step cap of one turn of the axis return map (a state that has not turned by then is reported as NaN).
+_AXIS_MAX_STEPS = 200_000
 
 
 def runaway_counterexample(r: float, sigma: float, horizon: float = 30.0, dt: float = 0.01) -> dict[str, Any]:
@@ -46,12 +50,18 @@ def runaway_counterexample(r: float, sigma: float, horizon: float = 30.0, dt: fl
     X = x0[:, None].copy()
     t_rec, v_rec, p_rec = [0.0], [v0], [p0]
     stride = max(1, steps // 50)
-    for k in range(steps):
-        X = rk4_step(X, r, sigma, dt, None)
-        X[3:7] /= np.linalg.norm(X[3:7], axis=0)
-        if (k + 1) % stride == 0:
+    for k0 in range(0, steps, stride):
+        n_block = min(stride, steps - k0)
+        Y = rk4_batch(X, r, sigma, dt, n_block, renormalise=True)
+        if Y is None:
+            for _ in range(n_block):
+                X = rk4_step(X, r, sigma, dt, None)
+                X[3:7] /= np.linalg.norm(X[3:7], axis=0)
+        else:
+            X = Y
+        if (k0 + n_block) % stride == 0:
             p = float(X[2, 0])
-            t_rec.append((k + 1) * dt)
+            t_rec.append((k0 + n_block) * dt)
             v_rec.append(0.5 * float(np.sum(X[0:3, 0] ** 2)) + r * (1 - abs(float(X[3, 0]))))
             p_rec.append(p)
     v_arr = np.array(v_rec)
@@ -81,6 +91,9 @@ def _poincare_axis(r: float, sigma: float, p: npt.ArrayLike, dt: float) -> tuple
     ``g = e_n sgn(e0)``. Entries that stop turning (``phi' <= 0``) or exceed the step cap return NaN.
     """
     pp = np.array(p, dtype=float, ndmin=1).copy()
+    compiled = axis_return_map(pp, r, sigma, dt, -math.pi + 1e-12, _AXIS_MAX_STEPS)
+    if compiled is not None:
+        return compiled
     phi = np.full_like(pp, -math.pi + 1e-12)
     t = np.zeros_like(pp)
     done = np.zeros(pp.shape, dtype=bool)
@@ -92,7 +105,7 @@ def _poincare_axis(r: float, sigma: float, p: npt.ArrayLike, dt: float) -> tuple
         g = np.sin(ph / 2) * np.where(np.cos(ph / 2) >= 0, 1.0, -1.0)
         return 2 * (q - g), r * (sigma - g)
 
-    for _ in range(200_000):
+    for _ in range(_AXIS_MAX_STEPS):
         act = ~(done | bad)
         if not np.any(act):
             break
@@ -162,8 +175,12 @@ def periodic_orbit(r: float, sigma: float, dt: float = 5e-3) -> dict[str, Any] |
     n_steps = round(period / dt)
     dt_eff = period / n_steps
     X = np.concatenate([x0[:, None] + h * basis, x0[:, None] - h * basis], axis=1)
-    for _ in range(n_steps):
-        X = rk4_step(X, r, sigma, dt_eff, None)
+    Y = rk4_batch(X, r, sigma, dt_eff, n_steps)
+    if Y is None:
+        for _ in range(n_steps):
+            X = rk4_step(X, r, sigma, dt_eff, None)
+    else:
+        X = Y
     D = (X[:, :6] - X[:, 6:]) / (2 * h)
     Mono = np.linalg.lstsq(basis, D, rcond=None)[0]
     mult = np.linalg.eigvals(Mono)

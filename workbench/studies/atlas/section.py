@@ -8,6 +8,8 @@ scaling and the side studies (general inertia, rotating body, the multi-link The
 
 from __future__ import annotations
 
+import contextlib
+import os
 import shutil
 import time
 from collections.abc import Sequence
@@ -17,10 +19,13 @@ from typing import Any
 
 import numpy as np
 
+from workbench.core.errors import BadInputError
 from workbench.core.json_io import write_json_atomic
-from workbench.core.resources import models_dir
+from workbench.core.resources import describe_path, models_dir
 from workbench.core.tolerances import ERROR_SYSTEM_IDENTITY_REL
+from workbench.report.section import input_hashes
 from workbench.studies.atlas.cell import AtlasConfig
+from workbench.studies.atlas.kernels import library
 from workbench.studies.atlas.numbers import (
     THESIS_KP,
     THESIS_KV,
@@ -31,7 +36,7 @@ from workbench.studies.atlas.numbers import (
     stiffness_number,
 )
 from workbench.studies.atlas.side_studies import general_inertia_study, rotating_body_study
-from workbench.studies.atlas.sweep import atlas_cells, run_cells
+from workbench.studies.atlas.sweep import atlas_cells, local_pool, run_cells
 from workbench.studies.atlas.system import equivariance_residual, printed_conjugacy_residual, scaling_residual
 
 __all__ = ["ATLAS_HEADER", "atlas_figure", "run_atlas"]
@@ -167,9 +172,14 @@ def atlas_figure(rows: Sequence[dict[str, Any]], path: Path) -> None:
 
 
 def _section(
-    out: Path, rows: list[dict[str, Any]], extras: dict[str, Any], quick: bool, command: str
+    out: Path,
+    rows: list[dict[str, Any]],
+    extras: dict[str, Any],
+    quick: bool,
+    command: str,
+    inputs: dict[str, str],
 ) -> None:
-    """Write the report section (text, figure, cell table, claim) to ``out/atlas_section``."""
+    """Write the report section (summary, text, figure, cell table, claim) to ``out/atlas_section``."""
     from workbench.report.section import Block, Claim, Section, write_section
 
     th = sorted((rw for rw in rows if rw["label"] == "thesis"), key=lambda rw: rw["torque_fraction"])
@@ -177,42 +187,57 @@ def _section(
     grid = [rw for rw in rows if rw["label"] == "grid"]
     n_stable = sum(rw["locally_stable"] for rw in grid)
     n_roa = sum(rw["certified_roa_radius"] is not None for rw in grid)
-    text = (
-        "The derived error system is nondimensionalised by mu = kv m, t = (2 lambda/kv) t~; two numbers fix "
-        "its "
-        "shape: the damping ratio zeta = kv/(2 sqrt(kp)) (lambda drops out because J^-1 multiplies both "
-        "gains "
-        "in (3.28)) and the torque fraction sigma = |J tau0|/(kp/2). "
-        f"Local stability has the closed-form boundary sigma_c = sqrt(2/(1+sqrt(1+4r^2))), r = 1/(4 zeta^2); "
-        f"{n_stable} of {len(grid)} grid cells are locally stable (certified eigenvalue signs, LMI rates), "
-        f"{n_roa} have an SOS region of attraction validated by the verification engine. "
-        "Global convergence is REFUTED for every sigma > 0, any damping: on the invariant set of rotations "
-        "about "
-        "the torque axis, Salcudean's V0 = |m|^2/2 + r(1-|e0|) satisfies V0' = r(sigma m.n - e_n^2), so a "
-        "momentum error with (m.n)^2 > 1/sigma^2 + 2r grows without bound (the bounded spring torque "
-        "averages "
-        "out while the constant torque does not). The thesis's Theorem 2 (one axis) claims convergence from "
-        "any "
-        "initial state; the same argument refutes it for large initial velocity errors. A closed-form "
-        "Lyapunov "
-        "function V_a = |m - sigma n|^2/2 + |m - e s|^2/2 has V_a' = -r|m - sigma n|^2 - (e0 s - r)|m - e "
-        "s|^2, "
-        "which proves regional convergence for zeta > 1/2."
+    tau_max = THESIS_KP / (2 * THESIS_LAMBDA)
+    summary = (
+        f"Global convergence of the 3-D torque estimator is **refuted** for every torque fraction "
+        "sigma > 0, at any damping (a runaway counterexample). Locally it is stable iff "
+        f"sigma < sigma_c(zeta) ({n_stable} of {len(grid)} grid cells); {n_roa} cells have a region of "
+        "attraction proved by "
+        f"the exact check. At the thesis gains it is stable only for sigma < {sig_c:.3f}, i.e. torques "
+        f"below {sig_c * tau_max:.1f} N m at J = 0.9 g m^2 I."
     )
+    text = (
+        "The derived error system is nondimensionalised by mu = kv m, t = (2 lambda/kv) t~. Two numbers "
+        "fix its shape: the damping ratio zeta = kv/(2 sqrt(kp)) (lambda drops out because J^-1 multiplies "
+        "both gains in (3.28)) and the torque fraction sigma = |J tau0|/(kp/2).\n\n"
+        "What the atlas establishes, cell by cell:\n\n"
+        "- **Local**: the closed-form boundary sigma_c = sqrt(2/(1+sqrt(1+4r^2))), r = 1/(4 zeta^2); "
+        f"{n_stable} of {len(grid)} grid cells are locally stable (certified eigenvalue signs, LMI rates).\n"
+        f"- **Regional**: {n_roa} grid cells have an SOS region of attraction validated by the engine's "
+        "exact check. The closed-form Lyapunov function V_a = |m - sigma n|^2/2 + |m - e s|^2/2 has "
+        "V_a' = -r|m - sigma n|^2 - (e0 s - r)|m - e s|^2, which proves regional convergence for "
+        "zeta > 1/2.\n"
+        "- **Global**: REFUTED for every sigma > 0, any damping. On the invariant set of rotations about "
+        "the torque axis, Salcudean's V0 = |m|^2/2 + r(1-|e0|) satisfies V0' = r(sigma m.n - e_n^2), so a "
+        "momentum error along the torque, m.n > sqrt(1/sigma^2 + 2r) with the attitude estimate correct, "
+        "grows "
+        "without bound: the bounded spring torque "
+        "averages out while the constant torque does not.\n\n"
+        "The thesis's Theorem 2 (one axis) claims convergence from any initial state; the same argument "
+        "refutes it for large initial velocity errors."
+    )
+    if extras.get("sos_diagnosis"):
+        text += "\n\n" + extras["sos_diagnosis"]
+    no_roa = [rw for rw in grid if rw["locally_stable"] and rw["certified_roa_radius"] is None]
+    if no_roa:
+        zs = sorted({rw["damping_ratio"] for rw in no_roa})
+        text += (
+            f"\n\nLocally stable cells without a validated region: zeta = "
+            f"{', '.join(f'{z:g}' for z in zs)} ({len(no_roa)} cells). There the simulation counts states "
+            "that enter the analytic capture sets instead."
+        )
     if th:
         conv = ", ".join(f"{rw['torque_fraction']:g}: {rw['converged_fraction']:.3f}" for rw in th)
         text_th = (
             f"Thesis gains (kp = {THESIS_KP}, kv = {THESIS_KV}, J = 0.9 g m^2 I): zeta = "
             f"{damping_ratio(THESIS_KP, THESIS_KV):.4f}. The equilibrium is locally exponentially stable "
-            f"only for "
-            f"sigma < {sig_c:.4f}; for torques above {100 * sig_c:.1f} % of the largest measurable torque "
-            f"(|J tau0| = kp/2: kp/(2 lambda) = {THESIS_KP / (2 * THESIS_LAMBDA):.1f} N m; kp is in "
-            "kg^2 m^4 s^-2, so kp/2 = 0.08 is not a torque) the "
-            "equilibrium is unstable and the estimate oscillates or the observer runs away. So the "
-            "estimator is NOT "
-            "safe for every torque it can measure. Below that it converges from a certified neighbourhood, "
-            "but "
-            "not from every initial state. Converged fraction (|m| <= 1 samples) by sigma: " + conv + "."
+            f"only for sigma < {sig_c:.4f}. For torques above {100 * sig_c:.1f} % of the largest measurable "
+            f"torque the equilibrium is unstable, and the estimate oscillates or the observer runs away "
+            f"(|J tau0| = kp/2: kp/(2 lambda) = {tau_max:.1f} N m; kp is in kg^2 m^4 s^-2, so kp/2 = 0.08 "
+            "is not a torque).\n\n"
+            "So the estimator is NOT safe for every torque it can measure. Below that it converges from a "
+            "certified neighbourhood, but not from every initial state. Converged fraction (|m| <= 1 "
+            "samples) by sigma: " + conv + "."
         )
     else:
         text_th = ""
@@ -262,21 +287,97 @@ def _section(
         measured=measured,
         verdict="partly confirmed",
         reason="the conjectured stability holds locally and regionally (certified) for "
-        "sigma < sigma_c, fails locally above it, and never holds globally",
+        "sigma < sigma_c, fails locally above it, and never holds globally. The real flotor's certified "
+        "guarantee in physical units is in the section [guarantee](#section-guarantee).",
     )
     section = Section(
         key="atlas",
         title="The open 3-D question: stability atlas of the torque estimator",
         command=command,
+        inputs=inputs,
         blocks=tuple(blocks),
         claims=(claim,),
         quick=quick,
+        summary=summary,
     )
     # The report section lives in its own folder: build/proofs also holds the proof files' section.
     section_dir = out / "atlas_section"
     section_dir.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(out / "torque3d_atlas.png", section_dir / "torque3d_atlas.png")
     write_section(section_dir, section)
+
+
+def _identity_diagnosis(results: Sequence[dict[str, Any]]) -> str:
+    """Where the identity proof replaced the SOS program, and the measured reason (from the cell results)."""
+    used = []
+    for d in results:
+        regs = d["sos_regions"]
+        if any(rg.get("method") == "identity" and rg["validated"] for rg in regs):
+            failed = next((rg for rg in regs if rg.get("method") == "sos" and not rg["validated"]), None)
+            used.append((d, failed))
+    if not used:
+        return ""
+    zs = sorted({d["damping_ratio"] for d, _ in used})
+    d0, failed = max(used, key=lambda t: (t[0]["damping_ratio"], -abs(t[0]["torque_fraction"] - 0.5)))
+    why = (
+        f" At zeta = {d0['damping_ratio']:g}, sigma = {d0['torque_fraction']:g} "
+        f"(r = {d0['stiffness_number_r']:.3g}) the SOS program failed the exact check: {failed['note']}."
+        if failed and failed.get("note")
+        else ""
+    )
+    return (
+        f"In {len(used)} cells (zeta = {', '.join(f'{z:g}' for z in zs)}) the SOS program of V_a did not "
+        "validate: its Gram margin scales with r and falls below the solver's accuracy." + why + " There the "
+        "region is proved instead by the exact polynomial identity V_a' = -r|dm|^2 - (e0 - r)|u|^2 and a "
+        "degree-2 S-procedure certificate that e0 > r on the level set, both accepted by the exact check."
+    )
+
+
+def _check_thesis_gains(quick: bool) -> list[Path]:
+    """The model files the atlas reads; the thesis cells' gains must be those of ``models/observers.toml``.
+
+    Raises
+    ------
+    BadInputError
+        If ``[gains]`` of ``models/observers.toml`` differs from :data:`THESIS_KP`, :data:`THESIS_KV`.
+    """
+    from workbench.estimation.observer_config import load_observer_config
+
+    models = models_dir()
+    obs = models / "observers.toml"
+    gains = load_observer_config(obs).gains
+    kp, kv = float(gains.kp_torque), float(gains.kv_torque)
+    if (kp, kv) != (THESIS_KP, THESIS_KV):
+        raise BadInputError(
+            f"{describe_path(obs)} [gains]: kp_torque = {kp!r}, kv_torque = {kv!r}, but the atlas's thesis "
+            f"cells use kp = {THESIS_KP}, kv = {THESIS_KV} (thesis Section 3.5): make them agree"
+        )
+    files = [obs]
+    if not quick:
+        files += [models / fname for fname, _ in GENERAL_INERTIA_MODELS]
+    return files
+
+
+def _general_inertia_job(fname: str, label: str) -> dict[str, Any]:
+    """Pool job: :func:`general_inertia_study` for the inertia of the built-in model file ``fname``."""
+    from workbench.model.rigid_body import load_flotor
+
+    body = load_flotor(models_dir() / fname)
+    return general_inertia_study(body.inertia_com, label)
+
+
+def _multilink_job() -> dict[str, Any]:
+    """Pool job: the multi-link Theorem 4 check on the two-link arm."""
+    from workbench.studies.multilink_observer import theorem4_check, two_link_arm
+
+    return theorem4_check(two_link_arm())
+
+
+#: The general-inertia side study: the built-in model files whose inertia it takes, and their labels.
+GENERAL_INERTIA_MODELS = (
+    ("simulation_flotor.toml", "J (3.35)"),
+    ("flotor.toml", "identified J, Table 2.2"),
+)
 
 
 def run_atlas(
@@ -311,10 +412,39 @@ def run_atlas(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     config = AtlasConfig.create(quick)
+    input_files = _check_thesis_gains(quick)
     cells = atlas_cells(quick)
-    results, wall = run_cells(cells, config, out / "torque3d_cells", scheduler, workers, progress)
+    # build the kernels and import the side studies here, so forked workers inherit both
+    library()
+    import workbench.model.rigid_body
+    import workbench.studies.multilink_observer  # noqa: F401
+
+    side: dict[str, Any] = {}
+    t_side = time.perf_counter()
+    with contextlib.ExitStack() as stack:
+        pool = None if scheduler else stack.enter_context(local_pool(workers))
+        if pool is not None and not quick:
+            # the side studies are the longest jobs: submitted first, they run beside the cells
+            side["multilink"] = pool.submit(_multilink_job)
+            side["general_inertia"] = [
+                pool.submit(_general_inertia_job, f, lb) for f, lb in GENERAL_INERTIA_MODELS
+            ]
+        results, wall = run_cells(
+            cells, config, out / "torque3d_cells", scheduler, workers, progress, pool=pool
+        )
+        if not quick:
+            if pool is None:
+                side["multilink"] = _multilink_job()
+                side["general_inertia"] = [_general_inertia_job(f, lb) for f, lb in GENERAL_INERTIA_MODELS]
+            else:
+                side["multilink"] = side["multilink"].result()
+                side["general_inertia"] = [fut.result() for fut in side["general_inertia"]]
+    side_wall = time.perf_counter() - t_side
     rows = _atlas_rows(results, "torque3d_cells")
     extras: dict[str, Any] = {}
+    diag = _identity_diagnosis(results)
+    if diag:
+        extras["sos_diagnosis"] = diag
     t0 = time.perf_counter()
     r_th = stiffness_number(THESIS_KP, THESIS_KV)
     extras["checks"] = {
@@ -325,16 +455,7 @@ def run_atlas(
         "identity_tolerance": ERROR_SYSTEM_IDENTITY_REL,
     }
     if not quick:
-        from workbench.model.rigid_body import load_flotor
-
-        models = models_dir()
-        gen = []
-        for fname, label in (
-            ("simulation_flotor.toml", "J (3.35)"),
-            ("flotor.toml", "identified J, Table 2.2"),
-        ):
-            body = load_flotor(models / fname)
-            gen.append(general_inertia_study(body.inertia_com, label))
+        gen = side["general_inertia"]
         lines = []
         for g in gen:
             crit = next(
@@ -365,12 +486,10 @@ def run_atlas(
             )
         extras["general_inertia"] = {
             "studies": gen,
-            "summary": "General inertia, thesis gains: " + "; ".join(lines),
+            "summary": "General inertia, thesis gains:\n\n" + "\n".join(f"- {ln}" for ln in lines),
         }
     if not quick:
-        from workbench.studies.multilink_observer import theorem4_check, two_link_arm
-
-        ml = theorem4_check(two_link_arm())
+        ml = side["multilink"]
         th4 = ml["theorem4"]
         ff = ml["first_failing_radius"]
         fail_txt = f"{ff:.3g}" if ff is not None else f"> {ml['largest_tested_radius']:.3g}"
@@ -409,7 +528,8 @@ def run_atlas(
             f"Thesis gains, sigma = 0.5: the moved equilibrium loses stability at |w| = "
             f"{w_par if w_par is not None else '> 3'} along n and {w_perp if w_perp is not None else '> 3'} "
             f"across "
-            f"(x {to_si:.0f} rad/s per unit w). Robust result for time-varying |w| <= W from V_a (zeta > 1/2 "
+            f"(x {to_si:.0f} rad/s per unit w).\n\n"
+            "Robust result for time-varying |w| <= W from V_a (zeta > 1/2 "
             f"only; none at the thesis gains): largest W at sigma = 0.5: "
             + ", ".join(f"{k}: {v:.3g}" if v is not None else f"{k}: none" for k, v in rot_cells.items())
             + ". For a general J the inertial J turns with the body, so the stationary point "
@@ -425,6 +545,7 @@ def run_atlas(
             "config": asdict(config),
             "n_cells": len(rows),
             "sweep_wall_time_s": wall,
+            "sweep_and_side_studies_wall_time_s": side_wall,
             "extras_time_s": extras_time,
             "cell_solve_time_s": {"mean": float(np.mean(solve_times)), "max": float(np.max(solve_times))},
             "thesis_gains": {
@@ -443,6 +564,7 @@ def run_atlas(
     }
     write_json_atomic(out / "torque3d_atlas.json", doc)
     atlas_figure(rows, out / "torque3d_atlas.png")
-    cmd = f"python -m workbench.studies.atlas {out}{' --quick' if quick else ''}"
-    _section(out, rows, extras, quick, cmd)
+    shown = Path(os.path.relpath(out)) if out.is_absolute() else out
+    cmd = f"python -m workbench.studies.atlas {shown.as_posix()}{' --quick' if quick else ''}"
+    _section(out, rows, extras, quick, cmd, input_hashes(input_files))
     return doc

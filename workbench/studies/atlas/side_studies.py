@@ -17,22 +17,15 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from workbench.core.sphere_sampling import directions_with_axes
 from workbench.core.tolerances import ATLAS_CONVERGED_DISTANCE
 from workbench.estimation.error_systems import printed_torque_error_system_3d, torque_error_system_3d
+from workbench.studies.atlas.kernels import physical_rk4_batch
 from workbench.studies.atlas.numbers import THESIS_KP, THESIS_KV, TORQUE_AXIS, TORQUE_GRID, stiffness_number
 from workbench.studies.atlas.simulation import sample_initial_states
 from workbench.studies.atlas.system import scaled_linearisation
 
 __all__ = ["general_inertia_study", "rotating_body_study"]
-
-
-def _fibonacci_directions(n: int) -> np.ndarray:
-    """``(n, 3)`` nearly uniform unit vectors (Fibonacci sphere)."""
-    k = np.arange(n) + 0.5
-    z = 1 - 2 * k / n
-    phi = math.pi * (1 + math.sqrt(5)) * k
-    rad = np.sqrt(1 - z * z)
-    return np.stack([rad * np.cos(phi), rad * np.sin(phi), z], axis=1)
 
 
 def _physical_tangent_jacobian(J: np.ndarray, kp: float, kv: float, printed: bool) -> ca.Function:
@@ -104,7 +97,7 @@ def general_inertia_study(
     """
     J = np.asarray(J, dtype=float)
     lam, axes = np.linalg.eigh(J)
-    dirs = np.concatenate([_fibonacci_directions(n_dirs), axes.T, -axes.T])
+    dirs = directions_with_axes(n_dirs, J)
     rows = []
     r = stiffness_number(kp, kv)
     fun_d = _physical_tangent_jacobian(J, kp, kv, printed=False)
@@ -164,12 +157,18 @@ def general_inertia_study(
         X = X0s.copy()
         X[0:3] *= kv
         h = 0.1 * 2 * lam[0] / kv
-        for _ in range(steps):
-            k1 = _physical_rhs(X, J, Jinv, kp, kv, tau)
-            k2 = _physical_rhs(X + 0.5 * h * k1, J, Jinv, kp, kv, tau)
-            k3 = _physical_rhs(X + 0.5 * h * k2, J, Jinv, kp, kv, tau)
-            k4 = _physical_rhs(X + h * k3, J, Jinv, kp, kv, tau)
-            X = X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        # escaping states overflow to inf/nan in both codes (they count as not converged)
+        with np.errstate(over="ignore", invalid="ignore"):
+            Y = physical_rk4_batch(X, Jinv, kp, kv, tau, h, steps) if X.shape[1] >= 2 else None
+            if Y is None:
+                for _ in range(steps):
+                    k1 = _physical_rhs(X, J, Jinv, kp, kv, tau)
+                    k2 = _physical_rhs(X + 0.5 * h * k1, J, Jinv, kp, kv, tau)
+                    k3 = _physical_rhs(X + 0.5 * h * k2, J, Jinv, kp, kv, tau)
+                    k4 = _physical_rhs(X + h * k3, J, Jinv, kp, kv, tau)
+                    X = X + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            else:
+                X = Y
         s = np.where(X[3] >= 0, 1.0, -1.0)
         dist = np.sqrt(
             np.sum((X[0:3] / kv - e_eq[:, None]) ** 2, axis=0)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from workbench.core.tolerances import ATLAS_CONVERGED_DISTANCE
+from workbench.studies.atlas.kernels import rk4_batch
 from workbench.studies.atlas.numbers import TORQUE_AXIS, runaway_threshold
 
 __all__ = [
@@ -179,10 +180,17 @@ def simulate_batch(
     conv = esc_n = 0
     steps_done = 0
     check_every = 10
-    for k in range(max_steps):
-        X = rk4_step(X, r, sigma, dt, omega)
-        steps_done = k + 1
-        if (k + 1) % check_every == 0:
+    for k0 in range(0, max_steps, check_every):
+        n_block = min(check_every, max_steps - k0)
+        # the compiled kernel does the numpy steps bit for bit (kernels module notes)
+        Y = rk4_batch(X, r, sigma, dt, n_block, omega)
+        if Y is None:
+            for _ in range(n_block):
+                X = rk4_step(X, r, sigma, dt, omega)
+        else:
+            X = Y
+        steps_done = k0 + n_block
+        if steps_done % check_every == 0:
             X[3:7] /= np.linalg.norm(X[3:7], axis=0)
             keep = np.ones(X.shape[1], dtype=bool)
             if sets is not None:
