@@ -130,3 +130,25 @@ def test_lmi_constraints_are_validated_not_trusted() -> None:
     tampered = dataclasses.replace(sol, free_values=np.array([lam_max - 1e-9]))
     cert = validate(prog, tampered)
     assert cert.status == "numerical" and "LMI 0" in cert.reason
+
+
+def test_exact_ldl_pivots_are_exact_for_integers_and_refuse_bad_shapes() -> None:
+    import pytest
+
+    from workbench.core.errors import BadInputError
+    from workbench.lyapunov.certificate import exact_ldl_pivots, exact_positive_definite
+
+    # [[4, 2], [2, 3]] = L D L^T with D = diag(4, 3 - 2*2/4 = 2): exact, not float 2.0000000001
+    piv = exact_ldl_pivots([[4, 2], [2, 3]])
+    assert piv == [Fraction(4), Fraction(2)] and all(isinstance(p, Fraction) for p in piv)
+    # Hilbert matrices are positive definite but badly conditioned: exact arithmetic still decides
+    h = [[Fraction(1, i + j + 1) for j in range(8)] for i in range(8)]
+    pivots = exact_ldl_pivots(h)
+    assert pivots is not None and len(pivots) == 8
+    # lowering the last diagonal entry by the last pivot (~5.7e-9) makes H_8 exactly singular
+    h[7][7] -= pivots[-1]
+    assert not exact_positive_definite(h)
+    h[7][7] += pivots[-1] / 2
+    assert exact_ldl_pivots(h) == [*pivots[:-1], pivots[-1] / 2]
+    with pytest.raises(BadInputError, match="square"):
+        exact_ldl_pivots([[Fraction(1), Fraction(0)]])

@@ -21,7 +21,14 @@ The layer imports only :mod:`workbench.core`.
 """
 
 from workbench.lyapunov.attraction_region import region_of_attraction
-from workbench.lyapunov.certificate import Certificate, GramCheck, validate, verified_positive_definite
+from workbench.lyapunov.certificate import (
+    Certificate,
+    GramCheck,
+    exact_ldl_pivots,
+    exact_positive_definite,
+    validate,
+    verified_positive_definite,
+)
 from workbench.lyapunov.certificate_file import (
     Claim,
     certify_claim,
@@ -72,10 +79,18 @@ from workbench.lyapunov.results import (
     RegionOfAttraction,
     Verdict,
 )
+from workbench.lyapunov.robust_decrease import (
+    DecreaseCertificate,
+    DecreaseProblem,
+    certify_decrease,
+    decrease_problem,
+    robust_decrease,
+)
 from workbench.lyapunov.search import find_lyapunov
 from workbench.lyapunov.sos import LinPoly, SOSProgram, SOSSolution, newton_basis, quadratic_lyapunov_lmi
 from workbench.lyapunov.system_file import SystemDefinition, load_system, resolve_system
 from workbench.lyapunov.univariate import UnivariateLevel, univariate_level
+from workbench.lyapunov.vs_constraints import inscribed_ball_radius
 from workbench.lyapunov.vs_iteration import (
     RegionEnlargement,
     VSIterate,
@@ -90,6 +105,8 @@ __all__ = [
     "Certificate",
     "Claim",
     "Counterexample",
+    "DecreaseCertificate",
+    "DecreaseProblem",
     "DerivativeSplit",
     "Domain",
     "EigenCertificate",
@@ -115,17 +132,22 @@ __all__ = [
     "Verdict",
     "certified_eigenvalues",
     "certify_claim",
+    "certify_decrease",
     "check_candidate",
     "check_certificate",
     "claim_for_system",
+    "decrease_problem",
     "ellipsoid_volume",
     "enlarge_region",
     "estimate_program_size",
+    "exact_ldl_pivots",
+    "exact_positive_definite",
     "expansion_bounds",
     "falsify",
     "find_lyapunov",
     "half_angle_substitution",
     "homogeneous_level",
+    "inscribed_ball_radius",
     "largest_certified_level",
     "linearised_lyapunov_function",
     "lmi_certificate",
@@ -142,6 +164,7 @@ __all__ = [
     "quadratic_lyapunov_lmi",
     "region_of_attraction",
     "resolve_system",
+    "robust_decrease",
     "save_certificate",
     "split_derivative",
     "sublevel_size",

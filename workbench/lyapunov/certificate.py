@@ -39,6 +39,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from workbench.core.errors import BadInputError
 from workbench.lyapunov.polynomial import Monomial, Polynomial
 from workbench.lyapunov.sos import SOSProgram, SOSSolution, gram_polynomial
 
@@ -46,6 +47,8 @@ __all__ = [
     "Certificate",
     "GramCheck",
     "cholesky_error_allowance",
+    "exact_ldl_pivots",
+    "exact_positive_definite",
     "residual_bound",
     "validate",
     "verified_positive_definite",
@@ -80,6 +83,68 @@ def cholesky_error_allowance(q: npt.NDArray[np.float64], tau: float) -> float:
     d = np.abs(np.diag(q))
     c = 2.0 * (gamma_p * (float(d.sum()) + n * tau) + 2.0 * _U * (float(d.max(initial=0.0)) + tau)) + n * _ETA
     return float(np.nextafter(c, np.inf))
+
+
+def exact_ldl_pivots(M: Sequence[Sequence[Fraction]]) -> list[Fraction] | None:
+    """Pivots of the LDL^T factorisation of a symmetric rational matrix, in exact arithmetic.
+
+    A symmetric matrix is positive definite iff this factorisation (no pivoting) exists with every pivot
+    ``> 0``; the routine stops at the first pivot ``<= 0`` and returns None. Entries may be
+    :class:`fractions.Fraction` or ``int`` (a float must be converted by the caller, ``Fraction(x)`` being
+    exact).
+
+    Parameters
+    ----------
+    M : sequence of sequences of Fraction
+        Square symmetric matrix (exactly: ``M[i][j] == M[j][i]``).
+
+    Returns
+    -------
+    list of Fraction or None
+        The ``n`` pivots, all ``> 0``, when ``M`` is positive definite; None otherwise (including positive
+        semidefinite and singular).
+
+    Raises
+    ------
+    BadInputError
+        If ``M`` is not square or not exactly symmetric.
+    """
+    n = len(M)
+    a = [list(row) for row in M]
+    if any(len(row) != n for row in a):
+        raise BadInputError(
+            f"exact_ldl_pivots: the matrix must be square, got {n} rows of lengths "
+            f"{sorted({len(row) for row in a})}"
+        )
+    for i in range(n):
+        for j in range(n):
+            if a[i][j] != a[j][i]:
+                raise BadInputError(f"exact_ldl_pivots: the matrix is not symmetric at ({i}, {j})")
+    pivots: list[Fraction] = []
+    for k in range(n):
+        d = Fraction(a[k][k])
+        if d <= 0:
+            return None
+        pivots.append(d)
+        for i in range(k + 1, n):
+            lik = a[i][k] / d
+            if lik == 0:
+                continue
+            for j in range(k + 1, i + 1):
+                a[i][j] -= lik * a[j][k]
+                a[j][i] = a[i][j]
+    return pivots
+
+
+def exact_positive_definite(M: Sequence[Sequence[Fraction]]) -> bool:
+    """Whether a symmetric rational matrix is positive definite, exactly (:func:`exact_ldl_pivots`).
+
+    Raises
+    ------
+    BadInputError
+        If ``M`` is not square or not exactly symmetric.
+    """
+    return exact_ldl_pivots(M) is not None
 
 
 def verified_positive_definite(q: npt.NDArray[np.float64], tau: float = 0.0) -> bool:

@@ -25,6 +25,16 @@ the region).
 
 Shape ``"previous"`` uses ``p = V_k / gamma_k`` (the last accepted region), so each step asks for a region
 containing the largest possible multiple of the previous one, which grows the region in every direction.
+
+Constraint sets (``equalities`` ``h_i = 0``, ``inequalities`` ``g_j >= 0``, ``v_states`` ``z``): ``V``,
+``p`` and the margin ``eps |z|^2`` depend on ``z`` only; the level conditions of steps 1 and 3 become
+S-procedure conditions on ``K = {h = 0, g >= 0}`` (:func:`~workbench.lyapunov.vs_constraints.
+add_constrained_sos`: free multipliers of ``h_i``, SOS multipliers of ``g_j``, in the V step as free
+decisions beside ``V``, which they enter linearly, while ``s1`` stays fixed); the shape step, its ray scans
+and the region's size are in ``z`` space. The ray-scan bound of step 1 is replaced there by the sampled
+bound of :func:`~workbench.lyapunov.vs_constraints.sampled_level_bound` (from the caller's ``sampler``)
+and ``level_upper_hint``. Zero-rate states outside ``z`` are parameters (one certificate for all their
+values in ``K``): the multipliers vanish on the equilibrium set ``{y = 0}`` of the other states.
 """
 
 from __future__ import annotations
@@ -32,7 +42,8 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any, Literal
 
@@ -53,6 +64,17 @@ from workbench.lyapunov.certificate import Certificate, validate
 from workbench.lyapunov.polynomial import Monomial, Polynomial, monomials_up_to
 from workbench.lyapunov.region_size import RegionSize, sublevel_size
 from workbench.lyapunov.sos import LinPoly, SOSProgram
+from workbench.lyapunov.vs_constraints import (
+    Sampler,
+    add_constrained_sos,
+    constraint_points,
+    embed_monomials,
+    parameter_states,
+    resolve_v_states,
+    restrict,
+    sampled_level_bound,
+    vanishing_monomials,
+)
 
 __all__ = [
     "LEVEL_REL_TOL",
@@ -158,6 +180,8 @@ class RegionEnlargement:
         SDPs solved.
     build_time_s, solve_time_s, wall_time_s : float
         Summed assembly and solve times, and the total wall time, s.
+    v_states : tuple of int
+        Indices of the states ``z`` that ``V`` depends on (``size`` and ``beta`` are in ``z`` space).
     """
 
     status: str
@@ -174,6 +198,7 @@ class RegionEnlargement:
     build_time_s: float
     solve_time_s: float
     wall_time_s: float
+    v_states: tuple[int, ...] = ()
 
     @property
     def proved(self) -> bool:
@@ -249,22 +274,62 @@ def gram_polynomial(basis: list[Monomial], gram: npt.NDArray[np.float64], n: int
 # -- the three steps -------------------------------------------------------------------------------------
 @dataclass
 class _Context:
+    """The problem: ``x' = f(x)`` on ``{h = 0, g >= 0}``, ``V`` in the states ``zidx`` (all by default)."""
+
     n: int
     fp: list[Polynomial]
     eps: float
     solver: str
     timer: SolveTimer
-    dirs: npt.NDArray[np.float64]
+    dirs: npt.NDArray[np.float64]  # ray directions in z space
+    zidx: tuple[int, ...] = ()
+    gs: list[Polynomial] = field(default_factory=list)
+    hs: list[Polynomial] = field(default_factory=list)
+    cdeg: int | None = None  # degree of the constraint multipliers (None: matched to the degrees)
+    params: tuple[int, ...] = ()  # zero-rate states outside z (vs_constraints: parameters)
+    points: npt.NDArray[np.float64] | None = None  # sampled points of the constraint set
+    hint: float | Callable[[Polynomial], float] | None = None
+    margin: Polynomial = field(init=False)
+
+    def __post_init__(self) -> None:
+        if not self.zidx:
+            self.zidx = tuple(range(self.n))
+        full = margin_polynomial(self.n, self.eps, [0.0] * self.n)
+        # eps |z|^2: the terms of eps |x|^2 in the states of V (exactly eps |x|^2 when z = x).
+        self.margin = Polynomial(
+            self.n, {m: c for m, c in full.terms.items() if any(m[i] for i in self.zidx)}
+        )
+
+    @property
+    def full(self) -> bool:
+        """True for the original setting: R^n, V in every state."""
+        return len(self.zidx) == self.n and not self.gs and not self.hs
+
+    @property
+    def zname(self) -> str:
+        return "x" if len(self.zidx) == self.n else "z"
+
+    def z_monomials(self, max_degree: int, min_degree: int) -> list[Monomial]:
+        """The monomials of ``z`` between the degrees, as exponent tuples of ``x``."""
+        return embed_monomials(monomials_up_to(len(self.zidx), max_degree, min_degree), self.zidx, self.n)
+
+    def in_z(self, p: Polynomial) -> Polynomial:
+        """``p`` (a function of ``z`` only) in the variables ``z`` (ray scans and sizes)."""
+        return restrict(p, self.zidx)
+
+    def add_decrease(self, prog: SOSProgram, target: LinPoly) -> None:
+        """``target`` SOS on R^n, or (S-procedure) ``target >= 0`` on the constraint set."""
+        add_constrained_sos(prog, target, self.gs, self.hs, "level", self.cdeg, self.params)
 
 
 def _pd_certificate(ctx: _Context, vp: Polynomial) -> Certificate:
-    """Validated ``V - eps |x|^2`` SOS."""
+    """Validated ``V - eps |z|^2`` SOS (``z = x`` unless ``v_states``)."""
     prog = SOSProgram(ctx.n)
-    prog.add_sos(LinPoly.from_polynomial(vp - margin_polynomial(ctx.n, ctx.eps, [0.0] * ctx.n)), "V_pd")
+    prog.add_sos(LinPoly.from_polynomial(vp - ctx.margin), "V_pd")
     prog.maximize_gram_margin(1.0)
     sol = prog.solve(solver=ctx.solver)
     ctx.timer.add(sol)
-    return validate(prog, sol, f"V >= {ctx.eps:g} |x|^2")
+    return validate(prog, sol, f"V >= {ctx.eps:g} |{ctx.zname}|^2")
 
 
 def _level_attempt(
@@ -273,14 +338,14 @@ def _level_attempt(
     """Level certificate at ``gamma``; returns it and the multiplier ``s1`` (float Gram, taken exactly)."""
     prog = SOSProgram(ctx.n)
     s1, s1_block = prog.new_sos_poly(s1_basis, "s1")
-    margin = margin_polynomial(ctx.n, ctx.eps, [0.0] * ctx.n)
     g = Polynomial.constant(ctx.n, Fraction(gamma))
-    expr = LinPoly.from_polynomial(-vdot - margin) - s1.times(g - vp)
-    prog.add_sos(expr, "level")
+    expr = LinPoly.from_polynomial(-vdot - ctx.margin) - s1.times(g - vp)
+    ctx.add_decrease(prog, expr)
     prog.maximize_gram_margin(1.0)
     sol = prog.solve(solver=ctx.solver)
     ctx.timer.add(sol)
-    cert = validate(prog, sol, f"V' <= -{ctx.eps:g}|x|^2 on {{V <= {gamma!r}}}")
+    where = "" if not (ctx.gs or ctx.hs) else " cap {h = 0, g >= 0}"
+    cert = validate(prog, sol, f"V' <= -{ctx.eps:g}|{ctx.zname}|^2 on {{V <= {gamma!r}}}{where}")
     s1p = None
     if cert.proved:
         s1p = gram_polynomial(s1_basis, cert.gram_values[s1_block.index], ctx.n)
@@ -297,9 +362,17 @@ def _level_step(
     upper_hint: float = math.inf,
 ) -> tuple[float, Certificate | None, Polynomial | None, str]:
     """Largest validated ``gamma`` (0.0 if none), its certificate and ``s1``, and the last failure's
-    reason (solver status or failed check). The bisection's upper end is the ray-scan bound."""
+    reason (solver status or failed check). The bisection's upper end is the ray-scan bound on R^n, or on
+    a constraint set (or with ``V`` in some states only) the sampled bound and the caller's hint."""
     vdot = vp.lie_derivative(ctx.fp)
-    upper = float(np.min(first_crossing_levels(vp, vdot, ctx.dirs)))
+    if ctx.full:
+        upper = float(np.min(first_crossing_levels(vp, vdot, ctx.dirs)))
+    else:
+        upper = math.inf
+        if ctx.points is not None:
+            upper = sampled_level_bound(vp, vdot, ctx.margin, ctx.points, ctx.zidx)
+        if ctx.hint is not None:
+            upper = min(upper, float(ctx.hint(vp) if callable(ctx.hint) else ctx.hint))
     best: tuple[float, Certificate | None, Polynomial | None] = (0.0, None, None)
     last = ""
 
@@ -325,10 +398,12 @@ def _level_step(
             g *= 0.7
         else:
             return 0.0, None, None, last
-    # Grow by 10 % steps while that succeeds (the level after a V step is close to 1), then bisect.
+    # Grow by 10 % steps while that succeeds (the level after a V step is close to 1), then bisect. Off
+    # R^n the level after a V step can be several times 1 (the sampled bound is loose there): doubling.
     grow = 0
+    factor = 1.1 if ctx.full else 2.0
     while hi > lo * (1 + rel_tol) and grow < 40:
-        g = min(hi * (1 - rel_tol / 2), lo * 1.1)
+        g = min(hi * (1 - rel_tol / 2), lo * factor)
         if not attempt(g):
             hi = g
             break
@@ -379,13 +454,14 @@ def _v_program(
 ) -> tuple[SOSProgram, list[Monomial], Any, Any]:
     n = ctx.n
     prog = SOSProgram(n)
-    basis = monomials_up_to(n, degree, 2)
+    basis = ctx.z_monomials(degree, 2)
     v_lin, v_block = prog.new_free_poly(basis, "V")
-    margin = margin_polynomial(n, ctx.eps, [0.0] * n)
+    margin = ctx.margin
     one = Polynomial.constant(n, 1)
     prog.add_sos(v_lin - margin, "V_pd")
     dec = LinPoly.from_polynomial(-margin * Fraction(1.0 / gamma) - s1) - v_lin.lie_derivative(ctx.fp)
-    prog.add_sos(dec + v_lin.times(s1), "level")
+    # s1 fixed (bilinear otherwise); the constraint multipliers stay free: they enter linearly.
+    ctx.add_decrease(prog, dec + v_lin.times(s1))
     s2n = s2 * Fraction(1.0 / gamma)
     b_block = None
     if beta_fixed is None:
@@ -477,8 +553,23 @@ def enlarge_region(
     multiplier_degree: int | None = None,
     solver: str = "CLARABEL",
     size_samples: int | None = None,
+    equalities: Sequence[Any] = (),
+    inequalities: Sequence[Any] = (),
+    v_states: Any = None,
+    constraint_multiplier_degree: int | None = None,
+    sampler: Sampler | None = None,
+    level_upper_hint: float | Callable[[Polynomial], float] | None = None,
+    level_guess: float = 1.0,
 ) -> RegionEnlargement:
     """Enlarge a certified region of attraction ``{V <= rho}`` by the V-s iteration (module notes).
+
+    On a constraint set ``K = {h_i = 0, g_j >= 0}`` and with ``V`` in the states ``z = v_states`` only,
+    every iterate's statement is ``V >= eps |z|^2`` (SOS) and ``V' <= -eps |z|^2`` on ``K cap {V <= rho}``
+    (S-procedure: free multipliers of ``h_i``, SOS multipliers of ``g_j``, free again in the V step, where
+    only ``s1`` is fixed). Hence ``z -> 0`` from every state of ``K cap {V <= rho}`` *provided that set is
+    forward invariant*: true when ``K`` is, or when the set does not meet ``{g_j = 0}`` (a hemisphere whose
+    boundary the region stays away from); that is the caller's check (``level_upper_hint`` can cap the
+    level at it). Shape, ray scans and size are in ``z`` space.
 
     Parameters
     ----------
@@ -489,22 +580,39 @@ def enlarge_region(
     degree : int
         Even degree of ``V`` (2 <= degree <= :data:`VS_MAX_DEGREE`).
     shape : casadi.SX or "previous", optional
-        Shape function ``p`` (positive definite polynomial; default ``x^T x``), or ``"previous"`` for the
-        last accepted region.
+        Shape function ``p`` (positive definite polynomial in ``z``; default ``z^T z``), or ``"previous"``
+        for the last accepted region.
     V0 : casadi.SX, optional
-        Starting ``V``; default ``x^T P x`` with ``A^T P + P A = -I`` for the linearisation ``A``.
+        Starting ``V`` (in ``z`` only); default ``x^T P x`` with ``A^T P + P A = -I`` for the linearisation
+        ``A`` (only on R^n with ``V`` in every state: required otherwise).
     iterations : int
         Largest number of V steps.
     seed : int
-        Seed of the random ray directions (n > 2) and the Monte Carlo sizes.
+        Seed of the random ray directions (n > 2), the Monte Carlo sizes and the sampler.
     epsilon : float
-        Definiteness margin (units of V per |x|^2).
+        Definiteness margin (units of V per |z|^2).
     multiplier_degree : int, optional
         Degree of ``s1``; default ``max(2, even_up(deg V') - degree, min(degree, VS_MULTIPLIER_DEGREE))``.
     solver : str
         cvxpy solver.
     size_samples : int, optional
         Monte Carlo samples of the final size (default :data:`workbench.lyapunov.region_size.MC_SAMPLES`).
+    equalities, inequalities : sequence of casadi.SX
+        Scalar polynomials ``h_i`` (``h_i(x) = 0``) and ``g_j`` (``g_j(x) >= 0``) defining ``K``.
+    v_states : casadi.SX or sequence of int, optional
+        The states ``z`` that ``V``, the shape function and the margin depend on (default: all). Zero-rate
+        states outside ``z`` are parameters: one certificate holds for all their values in ``K``.
+    constraint_multiplier_degree : int, optional
+        Degree of the multipliers of ``h_i`` and ``g_j`` (default matched to the degrees,
+        :func:`workbench.lyapunov.domain.add_domain_sos`).
+    sampler : callable, optional
+        ``sampler(rng, count) -> (count, n)`` points of ``K`` (units of x): the level search's upper bound
+        is the smallest ``V`` at one with ``V' >= -eps |z|^2``, ``z != 0`` (points off ``K`` are dropped).
+    level_upper_hint : float or callable, optional
+        A level (or ``hint(V) -> level``, ``V`` a :class:`Polynomial` in ``x``) the level search never
+        exceeds; a cap, not a certified value. Only used off R^n or with ``V`` in some states only.
+    level_guess : float
+        First level tried for ``V0`` (units of V).
 
     Returns
     -------
@@ -514,8 +622,9 @@ def enlarge_region(
     Raises
     ------
     BadInputError
-        On an odd or out-of-range degree, a non-polynomial input, ``f(0) != 0``, or a non-Hurwitz
-        linearisation without ``V0``.
+        On an odd or out-of-range degree, a non-polynomial input, ``f(0) != 0``, a non-Hurwitz
+        linearisation without ``V0``, no ``V0`` on a constraint set, or a ``V0`` or shape that depends on
+        states outside ``v_states``.
     """
     t_start = time.perf_counter()
     if not isinstance(degree, int) or degree < 2 or degree % 2 or degree > VS_MAX_DEGREE:
@@ -524,37 +633,65 @@ def enlarge_region(
         )
     if iterations < 0:
         raise BadInputError(f"enlarge_region: iterations must be >= 0, got {iterations!r}")
+    if not (math.isfinite(level_guess) and level_guess > 0):
+        raise BadInputError(f"enlarge_region: level_guess must be finite and > 0, got {level_guess!r}")
     try:
         x = prepare_state(x)
         fp = prepare_vector_field(f, x)
+        gs = [scalar_polynomial(g, x, f"inequality {j}") for j, g in enumerate(inequalities)]
+        hs = [scalar_polynomial(h, x, f"equality {i}") for i, h in enumerate(equalities)]
     except ValueError as err:
         raise BadInputError(f"enlarge_region: {err}") from err
     n = x.numel()
+    zidx = resolve_v_states(v_states, x)
     origin = [Fraction(0)] * n
     if any(fi.evaluate_exact(origin) != 0 for fi in fp):
         raise BadInputError("enlarge_region: f(0) != 0, the origin is not an equilibrium")
+    restricted = bool(gs or hs) or len(zidx) < n
+    if restricted and V0 is None:
+        raise BadInputError(
+            "enlarge_region: V0 is required with equalities, inequalities or v_states (the linearisation's "
+            "Lyapunov function is not defined on a constraint set)"
+        )
     try:
         vp = linearised_lyapunov_function(fp) if V0 is None else scalar_polynomial(V0, x, "V0")
+        restrict(vp, zidx, "V0")
         p_fixed: Polynomial | None = None
         if shape is None:
-            p_fixed = sum((Polynomial.variable(n, i) ** 2 for i in range(n)), Polynomial(n, {}))
+            p_fixed = sum((Polynomial.variable(n, i) ** 2 for i in zidx), Polynomial(n, {}))
         elif not (isinstance(shape, str) and shape == "previous"):
             p_fixed = scalar_polynomial(shape, x, "shape")
+            restrict(p_fixed, zidx, "shape")
     except ValueError as err:
         raise BadInputError(f"enlarge_region: {err}") from err
-    ctx = _Context(n, fp, epsilon, solver, SolveTimer(), _directions(n, seed))
+    points = constraint_points(sampler, n, gs, hs, seed) if sampler is not None and restricted else None
+    ctx = _Context(
+        n,
+        fp,
+        epsilon,
+        solver,
+        SolveTimer(),
+        _directions(len(zidx), seed),
+        zidx=zidx,
+        gs=gs,
+        hs=hs,
+        cdeg=constraint_multiplier_degree,
+        params=parameter_states(fp, zidx),
+        points=points,
+        hint=level_upper_hint if restricted else None,
+    )
     fdeg = max(fi.degree for fi in fp)
     ds = (
         multiplier_degree
         if multiplier_degree is not None
         else max(2, even_up(degree + fdeg - 1) - degree, min(degree, VS_MULTIPLIER_DEGREE))
     )
-    s1_basis = monomials_up_to(n, max(ds, 2) // 2, 1)
+    s1_basis = vanishing_monomials(n, max(ds, 2) // 2, 1, ctx.params)
 
     history: list[VSIterate] = []
     best: dict[str, Any] = {}
     reason = ""
-    guess = 1.0
+    guess = level_guess
     stalls = 0
     for it in range(iterations + 1):
         t_it = time.perf_counter()
@@ -579,8 +716,9 @@ def enlarge_region(
             reason = f"iterate {it} rejected (no level validated; last attempt: {why_level})"
             break
         p = p_fixed if p_fixed is not None else vp * Fraction(1.0 / gamma)
-        beta_rays = float(np.min(first_crossing_levels(p, vp - Fraction(gamma), ctx.dirs)))
-        size = sublevel_size(vp, gamma, samples=_HISTORY_SAMPLES, seed=seed).value
+        vz = ctx.in_z(vp)
+        beta_rays = float(np.min(first_crossing_levels(ctx.in_z(p), vz - Fraction(gamma), ctx.dirs)))
+        size = sublevel_size(vz, gamma, samples=_HISTORY_SAMPLES, seed=seed).value
         history.append(VSIterate(it, True, gamma, beta_rays, size, "", time.perf_counter() - t_it))
         prev = best.get("size", 0.0)
         if size > prev:
@@ -594,7 +732,7 @@ def enlarge_region(
             break
         pdeg = p.degree
         ds2 = max(0, even_up(degree - pdeg)) if p_fixed is not None else 2
-        s2_basis = monomials_up_to(n, ds2 // 2, 0)
+        s2_basis = ctx.z_monomials(ds2 // 2, 0)
         _beta, s2, why_shape = _shape_multiplier(ctx, vp, gamma, p, beta_rays, s2_basis)
         if s2 is None:
             reason = f"stopped at iterate {it}: no shape multiplier found ({why_shape})"
@@ -623,6 +761,7 @@ def enlarge_region(
             timer.build,
             timer.solve,
             wall,
+            zidx,
         )
     # Refine the best iterate's level to LEVEL_REL_TOL (from its validated level upwards).
     g2, c2, _s, _w = _level_step(
@@ -638,7 +777,7 @@ def enlarge_region(
         best = {**best, "rho": g2, "certs": (best["certs"][0], c2)}
     wall = time.perf_counter() - t_start
     kw = {} if size_samples is None else {"samples": size_samples}
-    final_size = sublevel_size(best["V"], best["rho"], seed=seed, **kw)
+    final_size = sublevel_size(ctx.in_z(best["V"]), best["rho"], seed=seed, **kw)
     return RegionEnlargement(
         "proved",
         best["V"].to_sx(x),
@@ -654,4 +793,5 @@ def enlarge_region(
         timer.build,
         timer.solve,
         wall,
+        zidx,
     )
