@@ -38,6 +38,7 @@ STAGE_MODULES = (
     "workbench.cli.control",
     "workbench.cli.codegen",
     "workbench.cli.lyapunov",
+    "workbench.cli.estimator",
 )
 
 #: Suffixes of the identification logs ``simulate --log`` can write.
