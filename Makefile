@@ -1,6 +1,9 @@
 # maglev-workbench: every target creates the virtual environment itself when it is missing.
 # Stages write only under build/ (git-ignored); each is a file target with its real inputs, so a second
 # `make report` with nothing changed does no work and a changed model file reruns only its dependants.
+# Each stage runs through the stage runner: its output goes to $(B)/logs/<stage>.log (warnings counted into
+# <stage>.json, which the report states), the console gets one line per stage. `make BUILD=DIR` builds
+# elsewhere (the determinism test builds twice into temporary directories); `make -j2 report` works.
 
 PYTHON ?= python3
 VENV   := .venv
@@ -21,29 +24,39 @@ SRC    := $(shell find workbench -name '*.py' -not -path '*/builtin/*')
 # Threaded BLAS on the stages' small matrices only fights over the two cores: one thread each.
 export OPENBLAS_NUM_THREADS := 1
 FLOTOR := models/flotor.toml
+# The stage runner: `$(RUN) NAME LOG -- CMD...` (workbench/report/stage_runner.py).
+RUN    := $(PY) -m workbench.report.stage_runner
+LOGS   := $(B)/logs
 
-.PHONY: all venv deps test test-slow lint bench simulate identify estimators rcc verify atlas codegen engine bench-lite report clean
+.PHONY: all venv deps test test-slow test-build lint bench simulate identify estimators rcc verify atlas guarantee codegen engine bench-lite report clean
 
 all: report
 
+# The report needs the runtime dependencies only; the tests add the dev extra (pytest, Hypothesis, ruff, mypy)
+# on top, so a fresh `make report` does not install the test tools.
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e .
 	touch $(STAMP)
 
-venv: $(STAMP)
+DEVSTAMP := $(VENV)/.installed-dev
+$(DEVSTAMP): $(STAMP)
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	touch $(DEVSTAMP)
 
-# System tools some checks use (headless Chromium for the report test, cross compiler, valgrind, clang).
+venv: $(DEVSTAMP)
+
+# System tools some checks use (headless Chromium and poppler's pdfinfo/pdftoppm for the report and its PDF,
+# cross compiler, valgrind, clang).
 # Needs root and apt; CI calls it. Without them those tests skip with the reason.
 deps:
 	@if command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ]; then \
 	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-	    chromium gcc-arm-none-eabi libnewlib-arm-none-eabi valgrind clang \
+	    chromium poppler-utils gcc-arm-none-eabi libnewlib-arm-none-eabi valgrind clang \
 	    qemu-system-arm cppcheck cmake pkg-config libclang-rt-dev >/dev/null; \
 	else echo "make deps: needs root and apt-get; skipping system tools"; fi
 
-lint: $(STAMP)
+lint: $(DEVSTAMP)
 	$(VENV)/bin/ruff check workbench tests proofs
 	$(VENV)/bin/ruff format --check workbench tests proofs
 	$(VENV)/bin/mypy
@@ -52,12 +65,16 @@ test: lint
 	$(PY) -m pytest -m "not slow" -q
 
 # Slower checks: CI runs them too. Exit code 5 (none collected) is not a failure.
-test-slow: $(STAMP)
-	$(PY) -m pytest -m slow -q || test $$? -eq 5
+test-slow: $(DEVSTAMP)
+	$(PY) -m pytest -m "slow and not build" -q || test $$? -eq 5
+
+# Two QUICK=1 builds of the whole report compared section by section (determinism): 10+ minutes, not in CI.
+test-build: $(DEVSTAMP)
+	$(PY) -m pytest -m build -q -s
 
 # Drake (a peer for side-by-side timings) is an optional extra installed only for the benchmarks.
 PEERS := $(VENV)/.peers
-$(PEERS): $(STAMP)
+$(PEERS): $(DEVSTAMP)
 	$(PY) -m pip install --quiet -e '.[dev,peers]' || echo "make bench: drake==1.51.1 unavailable; peer columns will be empty"
 	touch $(PEERS)
 
@@ -67,51 +84,52 @@ bench: $(STAMP) $(PEERS)
 # ---- stages -------------------------------------------------------------------------------------------
 
 $(B)/simulate/pid_hover.npz: models/scenarios/pid_hover.toml models/sensors/thesis.toml $(FLOTOR) $(SRC) $(STAMP)
-	$(PY) -m workbench simulate models/scenarios/pid_hover.toml --out $(B)/simulate/pid_hover --no-csv
+	@$(RUN) simulate $(LOGS)/simulate.log -- \
+	  $(PY) -m workbench simulate models/scenarios/pid_hover.toml --out $(B)/simulate/pid_hover --no-csv
 
 $(B)/flotor/section.json: $(B)/simulate/pid_hover.npz models/actuation.toml
-	$(PY) -m workbench.studies.flotor $< models/scenarios/pid_hover.toml $(B)/flotor
+	@$(RUN) flotor $(LOGS)/flotor.log -- $(PY) -m workbench.studies.flotor $< models/scenarios/pid_hover.toml $(B)/flotor
 
 simulate: $(B)/flotor/section.json
 
 $(B)/bench/section.json: $(SRC) $(STAMP)
-	$(PY) -m workbench.bench simulate --section $(B)/bench
+	@$(RUN) bench $(LOGS)/bench.log -- $(PY) -m workbench.bench simulate --section $(B)/bench
 
 bench-lite: $(B)/bench/section.json
 
 $(B)/identification/section.json: models/scenarios/identification_flotor.toml \
 		$(wildcard models/configurations/*.toml) models/reference/table_2_8.toml $(FLOTOR) \
 		models/actuation.toml $(SRC) $(STAMP)
-	$(PY) -m workbench identify --study $(B)/identification $(QFLAG)
+	@$(RUN) identification $(LOGS)/identification.log -- $(PY) -m workbench identify --study $(B)/identification $(QFLAG)
 
 identify: $(B)/identification/section.json
 
 $(B)/estimators/section.json: models/observers.toml $(wildcard models/scenarios/estimator_*.toml) \
 		models/sensors/thesis.toml models/simulation_flotor.toml $(SRC) $(STAMP)
-	$(PY) -m workbench.studies.estimators $(B)/estimators $(QFLAG)
+	@$(RUN) estimators $(LOGS)/estimators.log -- $(PY) -m workbench.studies.estimators $(B)/estimators $(QFLAG)
 
 estimators: $(B)/estimators/section.json
 
 $(B)/proofs/section.json: $(wildcard proofs/*.py) models/observers.toml $(SRC) $(STAMP)
-	$(PY) -m workbench verify --out $(B)/proofs
+	@$(RUN) proofs $(LOGS)/proofs.log -- $(PY) -m workbench verify --out $(B)/proofs
 
 verify: $(B)/proofs/section.json
 
 $(B)/rcc/section.json: $(wildcard models/control/*.toml) models/observers.toml models/sensors/thesis.toml \
 		models/actuation.toml $(FLOTOR) $(SRC) $(STAMP)
-	$(PY) -m workbench.studies.rcc $(B)/rcc $(QFLAG)
+	@$(RUN) rcc $(LOGS)/rcc.log -- $(PY) -m workbench.studies.rcc $(B)/rcc $(QFLAG)
 
 rcc: $(B)/rcc/section.json
 
 $(B)/proofs/atlas_section/section.json: $(SRC) $(STAMP)
-	$(PY) -m workbench.studies.atlas $(B)/proofs --no-progress $(QFLAG)
+	@$(RUN) atlas $(LOGS)/atlas.log -- $(PY) -m workbench.studies.atlas $(B)/proofs $(QFLAG)
 
 atlas: $(B)/proofs/atlas_section/section.json
 
 $(B)/codegen/section.json: $(wildcard models/codegen*.toml) models/scenarios/codegen_rcc_hover.toml \
 		$(wildcard models/control/*.toml) models/observers.toml models/actuation.toml $(FLOTOR) \
 		$(wildcard workbench/codegen/templates/*) $(SRC) $(STAMP)
-	$(PY) -m workbench codegen models/codegen.toml --out $(B)/codegen $(QFLAG)
+	@$(RUN) codegen $(LOGS)/codegen.log -- $(PY) -m workbench codegen models/codegen.toml --out $(B)/codegen $(QFLAG)
 
 codegen: $(B)/codegen/section.json
 
@@ -119,17 +137,29 @@ codegen: $(B)/codegen/section.json
 # it; make report does not, and the section then says so).
 $(B)/engine/section.json: $(wildcard models/systems/*.toml) $(wildcard tests/lyapunov_reference/*.py) \
 		$(SRC) $(STAMP)
-	$(PY) -m workbench.studies.engine $(B)/engine $(QFLAG)
+	@$(RUN) engine $(LOGS)/engine.log -- $(PY) -m workbench.studies.engine $(B)/engine $(QFLAG)
 
 engine: $(B)/engine/section.json
 
+# The real flotor's guarantee: the torque estimator certified for every torque direction in physical units,
+# the 500 Hz loop, a moving body, the gain family (workbench.studies.guarantee).
+$(B)/guarantee/section.json: models/flotor.toml models/simulation_flotor.toml models/observers.toml \
+		models/actuation.toml models/sensors/thesis.toml $(SRC) $(STAMP)
+	@$(RUN) guarantee $(LOGS)/guarantee.log -- $(PY) -m workbench.studies.guarantee $(B)/guarantee $(QFLAG)
+
+guarantee: $(B)/guarantee/section.json
+
 SECTIONS := $(B)/flotor/section.json $(B)/identification/section.json $(B)/estimators/section.json \
 	$(B)/rcc/section.json $(B)/proofs/section.json $(B)/proofs/atlas_section/section.json \
+	$(B)/guarantee/section.json \
 	$(B)/codegen/section.json $(B)/engine/section.json $(B)/bench/section.json
 
+# The render step checks the page in headless Chromium, takes a screenshot and prints report.pdf (page count in
+# report.pdf.json beside it); without Chromium it prints one skip line and succeeds.
 $(B)/report/report.html: $(SECTIONS) $(SRC)
-	$(PY) -m workbench.report $(B) $(B)/report $(QFLAG)
-	-$(PY) -m workbench.report.render $(B)/report/report.html $(B)/report/screenshot.png
+	@$(RUN) report $(LOGS)/report.log -- $(PY) -m workbench.report $(B) $(B)/report $(QFLAG)
+	@$(PY) -m workbench.report.render $(B)/report/report.html $(B)/report/screenshot.png \
+	  --pdf $(B)/report/report.pdf --if-available
 
 report: $(B)/report/report.html
 

@@ -255,7 +255,7 @@ def fixed_v_problems() -> list[LiteratureProblem]:
     out.append(
         _problem(
             "degenerate_quartic_2d",
-            "Constructed, not published. Degenerate equilibrium (issue 13 item 2): x1' = -x1^3 + x2, "
+            "Constructed, not published. Degenerate equilibrium: x1' = -x1^3 + x2, "
             "x2' = -x1 - x2^3 + x2^5, V = x1^2 + x2^2, V' = -2 x1^4 - 2 x2^4 + 2 x2^6 (quartic at the "
             "origin); exact level 1 at (0, +-1)",
             x,
@@ -269,8 +269,7 @@ def fixed_v_problems() -> list[LiteratureProblem]:
     out.append(
         _problem(
             "degenerate_quintic_1d",
-            "Constructed, not published. Degenerate equilibrium (issue 13 item 2): x' = -x^3 + x^5, V = "
-            "x^2, region |x| < 1",
+            "Constructed, not published. Degenerate equilibrium: x' = -x^3 + x^5, V = x^2, region |x| < 1",
             x,
             ca.vertcat(-(x[0] ** 3) + x[0] ** 5),
             x[0] ** 2,
