@@ -274,7 +274,8 @@ def physical_radii(
         _round_down(vs * Fraction(w)),
         w > 0,
         float(vs * Fraction(w_hi)),
-        math.degrees(2 * math.asin(min(1.0, s))),
+        # rounded down like the velocity radius: a float conversion never reports more than was checked
+        math.degrees(2 * math.asin(min(1.0, s))) * (1 - 1e-12),
         s > 0,
         math.degrees(2 * math.asin(min(1.0, s_hi))),
         half / float(moments[-1]),
