@@ -192,4 +192,6 @@ def test_example_and_section(runs: _Runs) -> None:
     assert force.thesis == "Section 4.2, (4.38)-(4.41)" and force.verdict == "confirmed"
     one = claims["One-degree-of-freedom torque estimator converges (Theorem 2)"]
     assert one.thesis == "Section 4.3.1" and one.verdict == "refuted"
-    assert set(sec.inputs) == {f"{n}.json" for n in res}
+    # the section's inputs are what the stage reads: every proof file and the gains (its certificates are
+    # outputs)
+    assert set(sec.inputs) == {f"proofs/{n}.py" for n in res} | {"models/observers.toml"}
