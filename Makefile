@@ -121,10 +121,11 @@ $(B)/rcc/section.json: $(wildcard models/control/*.toml) models/observers.toml m
 
 rcc: $(B)/rcc/section.json
 
-$(B)/proofs/atlas_section/section.json: $(SRC) $(STAMP)
-	@$(RUN) atlas $(LOGS)/atlas.log -- $(PY) -m workbench.studies.atlas $(B)/proofs $(QFLAG)
+# The atlas writes into its own directory, so `make -j2` runs it beside `verify` without sharing one.
+$(B)/atlas/atlas_section/section.json: $(SRC) $(STAMP)
+	@$(RUN) atlas $(LOGS)/atlas.log -- $(PY) -m workbench.studies.atlas $(B)/atlas $(QFLAG)
 
-atlas: $(B)/proofs/atlas_section/section.json
+atlas: $(B)/atlas/atlas_section/section.json
 
 $(B)/codegen/section.json: $(wildcard models/codegen*.toml) models/scenarios/codegen_rcc_hover.toml \
 		$(wildcard models/control/*.toml) models/observers.toml models/actuation.toml $(FLOTOR) \
@@ -150,7 +151,7 @@ $(B)/guarantee/section.json: models/flotor.toml models/simulation_flotor.toml mo
 guarantee: $(B)/guarantee/section.json
 
 SECTIONS := $(B)/flotor/section.json $(B)/identification/section.json $(B)/estimators/section.json \
-	$(B)/rcc/section.json $(B)/proofs/section.json $(B)/proofs/atlas_section/section.json \
+	$(B)/rcc/section.json $(B)/proofs/section.json $(B)/atlas/atlas_section/section.json \
 	$(B)/guarantee/section.json \
 	$(B)/codegen/section.json $(B)/engine/section.json $(B)/bench/section.json
 

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import pytest
 
 from workbench.estimation.torque_guarantee import TorqueRegion
 from workbench.estimation.torque_guarantee_units import PhysicalRadii
 from workbench.report.lint import long_paragraphs
+from workbench.studies.guarantee import section as guarantee_section
 from workbench.studies.guarantee.measure import GuaranteeRow, limiting_factor, settings_for
 from workbench.studies.guarantee.section import KEY, GuaranteeMeasurements, build_section
 
@@ -170,3 +174,60 @@ def test_gains_and_vsearch_blocks(tmp_path: Path) -> None:
     assert "2.50x" in texts and "1.20x" in texts
     gains = next(b for b in sec.blocks if b.kind == "table" and b.columns[0] == "zeta")
     assert gains.rows[0][5] == "4.5e-05" and gains.rows[0][6] == "unstable"
+
+
+def _fake_row(settings: Any, name: str, sigma: float, models: Any = None) -> GuaranteeRow:
+    reg = _region(sigma, 0.5 - sigma / 2, True)
+    return GuaranteeRow(name, dict(settings.bodies)[name], reg, _radii(sigma, 10 * sigma), 1.0, 0.9, "x", 0.0)
+
+
+def _fake_moving(settings: Any, kp: float, kv: float) -> list[dict[str, Any]]:
+    return [{"W_rad_s": 20.0, "os_pid": os.getpid() != PARENT}]
+
+
+def _fake_vsearch(settings: Any, rows: Any, models: Any = None) -> list[dict[str, Any]]:
+    return [{"sigmas": [r.region.sigma for r in rows]}]
+
+
+def _fake_discrete(settings: Any, rows: Any, models: Any = None) -> list[dict[str, Any]]:
+    return [{"bodies": [r.body for r in rows]}]
+
+
+def _fake_gains(settings: Any, models: Any = None) -> dict[str, Any]:
+    return {"rows": []}
+
+
+PARENT = os.getpid()
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_run_stage_jobs_give_the_rows_in_order_on_any_number_of_workers(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, workers: int
+) -> None:
+    seen: list[GuaranteeMeasurements] = []
+    monkeypatch.setattr(guarantee_section, "guarantee_row", _fake_row)
+    monkeypatch.setattr(guarantee_section, "moving_rows", _fake_moving)
+    monkeypatch.setattr(guarantee_section, "vsearch_rows", _fake_vsearch)
+    monkeypatch.setattr(guarantee_section, "discrete_rows", _fake_discrete)
+    monkeypatch.setattr(guarantee_section, "gain_rows", _fake_gains)
+
+    def capture(m: GuaranteeMeasurements, out: Path, command: str) -> str:
+        seen.append(m)
+        return command
+
+    monkeypatch.setattr(guarantee_section, "build_section", capture)
+    monkeypatch.setattr(guarantee_section, "write_section", lambda out, sec: out / "section.json")
+    guarantee_section.run_stage(tmp_path, quick=False, workers=workers)
+    (m,) = seen
+    settings = settings_for(False)
+    expected = [(name, s) for name, _ in settings.bodies for s in settings.sigmas]
+    assert [(r.body, r.region.sigma) for r in m.rows] == expected  # case order, whatever ran first
+    assert m.extra["vsearch"] == [{"sigmas": [s for _, s in expected]}]
+    assert m.extra["discrete"] == [{"bodies": [b for b, _ in expected]}]
+    # one worker runs the jobs here, two in forked processes
+    assert m.extra["moving"] == [{"W_rad_s": 20.0, "os_pid": workers > 1}]
+
+
+def test_run_stage_rejects_no_workers(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="workers"):
+        guarantee_section.run_stage(tmp_path, quick=True, workers=0)

@@ -616,6 +616,25 @@ def exact_level_rays(prob: LiteratureProblem, n_grid: int = 4000) -> float:
 
 
 # -- exact method 2: Lagrange conditions ------------------------------------------------------------------
+def _value_and_gradient(p: Polynomial) -> Callable[[np.ndarray], tuple[float, np.ndarray]]:
+    """``q -> (p(q), grad p(q))`` in numpy from the exponents (no CasADi call per evaluation: the local
+    searches evaluate some 10^5 times, where a CasADi call's Python overhead of ~80 us dominated)."""
+    expo, coef = p.exponents, p.coefficients
+    parts = []
+    for i in range(p.nvars):
+        keep = expo[:, i] > 0
+        e_i = expo[keep].copy()
+        e_i[:, i] -= 1
+        parts.append((e_i, coef[keep] * expo[keep, i]))
+
+    def evaluate(q: np.ndarray) -> tuple[float, np.ndarray]:
+        val = float(coef @ np.prod(q[None, :] ** expo, axis=1))
+        grad = np.array([c @ np.prod(q[None, :] ** e, axis=1) for e, c in parts])
+        return val, grad
+
+    return evaluate
+
+
 def exact_level_kkt(
     prob: LiteratureProblem, seed: int = 0, n_samples: int | None = None, n_starts: int = 24
 ) -> float:
@@ -627,8 +646,7 @@ def exact_level_kkt(
     kkt = ca.vertcat(ca.gradient(prob.V, x) - lam * ca.gradient(vdot_sx, x), vdot_sx)
     z = ca.vertcat(x, lam)
     fk = ca.Function("kkt", [z], [kkt, ca.jacobian(kkt, z)])
-    fv = ca.Function("V", [x], [prob.V, ca.gradient(prob.V, x)])
-    fd = ca.Function("Vd", [x], [vdot_sx, ca.gradient(vdot_sx, x)])
+    fv, fd = (_value_and_gradient(p) for p in _polys(prob))
     rng = np.random.default_rng(seed)
     r0 = 1e-3 * prob.box
     count = n_samples if n_samples is not None else 50_000 * 4 ** max(n - 2, 0)
@@ -649,23 +667,19 @@ def exact_level_kkt(
         if converged >= n_starts:
             break
         res = minimize(
-            lambda q: float(fv(q)[0]),
+            lambda q: fv(q)[0],
             z0,
-            jac=lambda q: np.asarray(fv(q)[1]).reshape(-1),
+            jac=lambda q: fv(q)[1],
             method="SLSQP",
             constraints=[
-                {
-                    "type": "eq",
-                    "fun": lambda q: float(fd(q)[0]),
-                    "jac": lambda q: np.asarray(fd(q)[1]).reshape(1, -1),
-                },
-                {"type": "ineq", "fun": lambda q: float(q @ q - r0**2)},
+                {"type": "eq", "fun": lambda q: fd(q)[0], "jac": lambda q: fd(q)[1].reshape(1, -1)},
+                {"type": "ineq", "fun": lambda q: float(q @ q - r0**2), "jac": lambda q: 2 * q[None, :]},
             ],
-            options={"ftol": 1e-15, "maxiter": 1000},
+            options={"ftol": 1e-10, "maxiter": 200},
         )
         q = res.x
-        gv = np.asarray(fv(q)[1]).reshape(-1)
-        gd = np.asarray(fd(q)[1]).reshape(-1)
+        gv = fv(q)[1]
+        gd = fd(q)[1]
         lam0 = float(gv @ gd / max(gd @ gd, 1e-300))
 
         def system(zz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -676,10 +690,10 @@ def exact_level_kkt(
         if not pol.success:
             continue
         qz = pol.x[:n]
-        if float(qz @ qz) < r0**2 or abs(float(fd(qz)[0])) > 1e-10 * max(1.0, float(fv(qz)[0])):
+        if float(qz @ qz) < r0**2 or abs(fd(qz)[0]) > 1e-10 * max(1.0, fv(qz)[0]):
             continue
         converged += 1
-        best = min(best, float(fv(qz)[0]))
+        best = min(best, fv(qz)[0])
     return best
 
 

@@ -50,6 +50,7 @@ import casadi as ca
 from workbench.core.errors import BadInputError
 from workbench.core.tolerances import LYAPUNOV_EPSILON
 from workbench.lyapunov.certificate import Certificate, validate
+from workbench.lyapunov.clarabel_program import FAER_MIN_SVEC
 from workbench.lyapunov.polynomial import Monomial, Polynomial, monomials_up_to, polynomial_from_sx
 from workbench.lyapunov.sos import LinPoly, SOSProgram, SOSSolution, newton_basis
 
@@ -321,7 +322,7 @@ def certify_decrease(
     rho: float,
     *,
     lower: float | None = None,
-    solver: str = "CLARABEL",
+    solver: str = "auto",
     gram_margin_cap: float = 1.0,
 ) -> DecreaseCertificate:
     """Prove ``V' <= -eps |z|^2`` on ``{lower <= V <= rho}`` cap the constraints, validated exactly.
@@ -335,7 +336,12 @@ def certify_decrease(
     lower : float, optional
         Lower level of the annulus; None proves the whole sublevel set.
     solver : str
-        Solver for :meth:`~workbench.lyapunov.sos.SOSProgram.solve`.
+        Solver for :meth:`~workbench.lyapunov.sos.SOSProgram.solve`. ``"auto"`` (default) takes Clarabel
+        through its own API (``"CLARABEL_DIRECT"``, the supernodal ``faer`` factorisation) when a Gram block
+        is larger than :data:`~workbench.lyapunov.clarabel_program.FAER_MIN_SVEC` entries, else cvxpy's
+        Clarabel with its SCS fallback (``"CLARABEL"``). On the guarantee's 66 x 66 Gram programs the direct
+        path solved in 13 s what cvxpy's took 20 s for, with the same status and validated level; on small
+        programs cvxpy's path validates closer to the exact level (the reference problems).
     gram_margin_cap : float
         Cap of the interior Gram margin that the program maximises (a rounded point then validates).
 
@@ -348,6 +354,9 @@ def certify_decrease(
     prog.maximize_gram_margin(gram_margin_cap)
     statement = decrease_statement(problem, rho, lower)
     t0 = time.perf_counter()
+    if solver == "auto":
+        big = max((g.size * (g.size + 1) // 2 for g in prog.gram_blocks), default=0) > FAER_MIN_SVEC
+        solver = "CLARABEL_DIRECT" if big else "CLARABEL"
     sol = prog.solve(solver=solver)
     cert = validate(prog, sol, statement)
     elapsed = time.perf_counter() - t0
@@ -378,7 +387,7 @@ def robust_decrease(
     vanishing: Sequence[int] | None = None,
     sos_half_degree: int = 1,
     free_degree: int = 2,
-    solver: str = "CLARABEL",
+    solver: str = "auto",
     description: str = "",
 ) -> DecreaseCertificate:
     """One-shot :func:`decrease_problem` then :func:`certify_decrease` (see both for the parameters).

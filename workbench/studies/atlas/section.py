@@ -300,7 +300,7 @@ def _section(
         quick=quick,
         summary=summary,
     )
-    # The report section lives in its own folder: build/proofs also holds the proof files' section.
+    # The report section lives in its own folder beside the per-cell files.
     section_dir = out / "atlas_section"
     section_dir.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(out / "torque3d_atlas.png", section_dir / "torque3d_atlas.png")
@@ -389,12 +389,12 @@ def run_atlas(
 ) -> dict[str, Any]:
     """Run (or resume) the atlas sweep; write ``torque3d_atlas.json``, the figure and the report section.
 
-    The section goes to ``out_dir/atlas_section/section.json`` (``out_dir`` is shared with the proofs).
+    The section goes to ``out_dir/atlas_section/section.json``.
 
     Parameters
     ----------
     out_dir : path
-        Output directory (e.g. ``build/proofs``); per-cell files go to ``out_dir/torque3d_cells/``.
+        Output directory (e.g. ``build/atlas``); per-cell files go to ``out_dir/torque3d_cells/``.
     quick : bool
         Coarse grid and fewer samples.
     scheduler : str, optional

@@ -18,12 +18,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("out", metavar="OUT", help="output directory (section.json and the figure)")
     parser.add_argument("--quick", action="store_true", help="three torque fractions instead of nine")
+    parser.add_argument(
+        "--workers", type=int, default=2, help="processes to run the jobs on (default 2; 1 runs them here)"
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     from workbench.studies.guarantee.section import run_stage
 
     try:
-        path = run_stage(args.out, args.quick)
+        path = run_stage(args.out, args.quick, args.workers)
     except WorkbenchError as exc:
         sys.stderr.write(f"workbench: error: {exc}\n")
         return exc.exit_code

@@ -44,6 +44,7 @@ __all__ = [
     "QUICK_SIGMAS",
     "GuaranteeRow",
     "GuaranteeSettings",
+    "guarantee_row",
     "guarantee_rows",
     "limiting_factor",
     "load_bodies",
@@ -137,35 +138,47 @@ def limiting_factor(region: TorqueRegion, radii: PhysicalRadii) -> str:
     return "the multipliers (level below V's sampled bound)"
 
 
+def guarantee_row(
+    settings: GuaranteeSettings, name: str, sigma: float, models: Path | None = None
+) -> GuaranteeRow:
+    """Certify the body of model file ``name`` at torque fraction ``sigma`` (thesis gains) with its radii.
+
+    One job of the stage's pool: it reads its own inputs, so rows run in any order and in any process with
+    the same result.
+    """
+    kp, kv = thesis_gains(models)
+    root = models or models_dir()
+    actuation = load_actuation(root / "actuation.toml")
+    label = dict(settings.bodies)[name]
+    body = load_flotor(root / name)
+    J = np.asarray(body.inertia_com, dtype=float)
+    lam_max = float(np.linalg.eigvalsh(J)[-1])
+    r = kp / kv**2
+    t0 = time.perf_counter()
+    region = certify_direction_robust_region(J, kp, kv, sigma, steps=settings.steps)
+    radii = physical_radii(region, com=body.com, actuation=actuation)
+    # the runaway theorem on the largest principal axis: |m| = |mu| / kv above the threshold, e = 0
+    w_run = kv * runaway_threshold(r, sigma) / lam_max
+    log.info("%s sigma %.2f: rho %.4g validated %s", name, sigma, region.rho, region.validated)
+    return GuaranteeRow(
+        name,
+        label,
+        region,
+        radii,
+        w_run,
+        critical_torque_fraction(r),
+        limiting_factor(region, radii),
+        time.perf_counter() - t0,
+    )
+
+
 def guarantee_rows(settings: GuaranteeSettings, models: Path | None = None) -> list[GuaranteeRow]:
     """Certify every ``(body, sigma)`` of ``settings`` at the thesis gains and measure its physical radii."""
-    kp, kv = thesis_gains(models)
-    actuation = load_actuation((models or models_dir()) / "actuation.toml")
-    rows: list[GuaranteeRow] = []
-    r = kp / kv**2
-    for name, label, body in load_bodies(settings, models):
-        J = np.asarray(body.inertia_com, dtype=float)
-        lam_max = float(np.linalg.eigvalsh(J)[-1])
-        for sigma in settings.sigmas:
-            t0 = time.perf_counter()
-            region = certify_direction_robust_region(J, kp, kv, sigma, steps=settings.steps)
-            radii = physical_radii(region, com=body.com, actuation=actuation)
-            # the runaway theorem on the largest principal axis: |m| = |mu| / kv above the threshold, e = 0
-            w_run = kv * runaway_threshold(r, sigma) / lam_max
-            rows.append(
-                GuaranteeRow(
-                    name,
-                    label,
-                    region,
-                    radii,
-                    w_run,
-                    critical_torque_fraction(r),
-                    limiting_factor(region, radii),
-                    time.perf_counter() - t0,
-                )
-            )
-            log.info("%s sigma %.2f: rho %.4g validated %s", name, sigma, region.rho, region.validated)
-    return rows
+    return [
+        guarantee_row(settings, name, sigma, models)
+        for name, _ in settings.bodies
+        for sigma in settings.sigmas
+    ]
 
 
 # ---------------------------------------------------------------------------------- the 500 Hz loop

@@ -15,13 +15,16 @@ from typing import Any
 
 from workbench.core.resources import models_dir
 from workbench.report.section import Block, Section, input_hashes, write_section
+from workbench.studies.atlas.sweep import local_pool
 from workbench.studies.guarantee.figures import radius_figure
 from workbench.studies.guarantee.measure import (
+    BODIES,
+    VSEARCH_SIGMA,
     GuaranteeRow,
     GuaranteeSettings,
     discrete_rows,
     gain_rows,
-    guarantee_rows,
+    guarantee_row,
     moving_rows,
     settings_for,
     thesis_gains,
@@ -420,20 +423,39 @@ def stage_inputs(models: Path | None = None) -> dict[str, str]:
     return input_hashes(root / name for name in INPUT_FILES)
 
 
-def run_stage(out: str | Path, quick: bool) -> Path:
-    """Measure and write ``OUT/section.json`` (and the figure)."""
+def run_stage(out: str | Path, quick: bool, workers: int = 2) -> Path:
+    """Measure and write ``OUT/section.json`` (and the figure) on ``workers`` forked processes.
+
+    The jobs (one per body and torque fraction, the moving body's rates, the gain family, then the V search
+    on its row and the 500 Hz loop on all rows) each read their own inputs, so the section is the same for
+    any ``workers``; the longest jobs are submitted first.
+    """
+    if workers < 1:
+        raise ValueError(f"run_stage: workers must be >= 1, got {workers}")
     out_dir = Path(out)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     settings = settings_for(quick)
     kp, kv = thesis_gains()
-    rows = tuple(guarantee_rows(settings))
-    extra: dict[str, Any] = {
-        "discrete": discrete_rows(settings, rows),
-        "moving": moving_rows(settings, kp, kv),
-        "vsearch": vsearch_rows(settings, rows),
-        "gains": gain_rows(settings),
-    }
+    cases = [(name, sigma) for name, _ in settings.bodies for sigma in settings.sigmas]
+    # the V search's row first (the search waits for it), then the moving body (one long job: its rates
+    # bracket each other), then the rows, the gains last
+    first = (BODIES[0][0], VSEARCH_SIGMA)
+    order = sorted(range(len(cases)), key=lambda i: cases[i] != first)
+    with local_pool(workers) as pool:
+        futures = {i: pool.submit(guarantee_row, settings, *cases[i]) for i in order[:1]}
+        moving = pool.submit(moving_rows, settings, kp, kv)
+        futures |= {i: pool.submit(guarantee_row, settings, *cases[i]) for i in order[1:]}
+        gains = pool.submit(gain_rows, settings)
+        rows = tuple(futures[i].result() for i in range(len(cases)))
+        vsearch = pool.submit(vsearch_rows, settings, rows)
+        discrete = discrete_rows(settings, rows)
+        extra: dict[str, Any] = {
+            "discrete": discrete,
+            "moving": moving.result(),
+            "vsearch": vsearch.result(),
+            "gains": gains.result(),
+        }
     m = GuaranteeMeasurements(settings, kp, kv, rows, extra, time.perf_counter() - t0)
     command = "python -m workbench.studies.guarantee OUT" + (" --quick" if quick else "")
     return write_section(out_dir, build_section(m, out_dir, command))
