@@ -33,6 +33,9 @@ from pathlib import Path
 
 import pytest
 
+from workbench.report.lint import section_problems
+from workbench.report.section import read_section
+
 REPO = Path(__file__).resolve().parents[1]
 
 TIMING_COLUMN = re.compile(
@@ -244,6 +247,14 @@ def test_two_quick_builds_give_the_same_sections(tmp_path):
         assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     diffs = compare_builds(tmp_path / "a" / "quick", tmp_path / "b" / "quick")
     assert diffs == [], "\n".join(diffs[:50])
+    # built into an absolute temporary directory, no section names it (commands say OUT)
+    leaks = [
+        p
+        for path in sorted((tmp_path / "a").rglob("section.json"))
+        for p in section_problems(read_section(path))
+        if "absolute path" in p
+    ]
+    assert leaks == []
 
 
 @pytest.mark.slow

@@ -103,7 +103,7 @@ def _codegen(args: argparse.Namespace) -> int:
         from workbench.studies.codegen import run_stage
 
         _progress(start, "checking and measuring the generated code")
-        cmd = f"workbench codegen {args.config} --out {args.out}" + (" --quick" if args.quick else "")
+        cmd = f"workbench codegen {args.config} --out OUT" + (" --quick" if args.quick else "")
         sec = run_stage(cfg, models, out, man, args.quick, cmd)
     except CodegenError as exc:
         text = str(exc)

@@ -648,7 +648,7 @@ def _verify(args: argparse.Namespace) -> int:
     )
     for f in failed:
         print(f"FAILED {f}")
-    cmd = "workbench verify" + "".join(f" {p}" for p in (args.proofs or ())) + f" --out {args.out}"
+    cmd = "workbench verify" + "".join(f" {p}" for p in (args.proofs or ())) + " --out OUT"
     section = verify_section(out, results, cmd)
     print(section)
     return 1 if failed else 0

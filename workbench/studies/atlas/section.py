@@ -9,7 +9,6 @@ scaling and the side studies (general inertia, rotating body, the multi-link The
 from __future__ import annotations
 
 import contextlib
-import os
 import shutil
 import time
 from collections.abc import Sequence
@@ -564,7 +563,7 @@ def run_atlas(
     }
     write_json_atomic(out / "torque3d_atlas.json", doc)
     atlas_figure(rows, out / "torque3d_atlas.png")
-    shown = Path(os.path.relpath(out)) if out.is_absolute() else out
-    cmd = f"python -m workbench.studies.atlas {shown.as_posix()}{' --quick' if quick else ''}"
+    # OUT, as the other sections name their output directory: the build's path is not part of the result
+    cmd = f"python -m workbench.studies.atlas OUT{' --quick' if quick else ''}"
     _section(out, rows, extras, quick, cmd, input_hashes(input_files))
     return doc

@@ -384,7 +384,7 @@ def study_section(result: Mapping[str, Any], out: Path, quick: bool, elapsed_s: 
     return Section(
         key="estimators",
         title="Force and torque estimators and corrected observers (Chapters 3 and 5)",
-        command=f"python -m workbench.studies.estimators {out}{' --quick' if quick else ''}",
+        command=f"python -m workbench.studies.estimators OUT{' --quick' if quick else ''}",
         inputs=inputs,
         blocks=tuple(blocks),
         claims=tuple(result["claims"]),

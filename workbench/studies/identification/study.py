@@ -374,7 +374,7 @@ def run_study(
     section = Section(
         key="identification",
         title="Inertial parameter identification (Chapter 2)",
-        command=f"python -m workbench identify --study {out}{' --quick' if quick else ''}",
+        command=f"python -m workbench identify --study OUT{' --quick' if quick else ''}",
         inputs=inputs,
         blocks=tuple(blocks),
         claims=claims,

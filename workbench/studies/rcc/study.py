@@ -275,7 +275,7 @@ def run_study(out_dir: str | Path, quick: bool = False, full: bool = False) -> d
     section = Section(
         key="rcc",
         title="Remote centre of compliance control (Chapter 6)",
-        command=f"python -m workbench.studies.rcc {out}{flag}",
+        command=f"python -m workbench.studies.rcc OUT{flag}",  # OUT: the build path is not part of the result
         inputs=input_hashes(
             (MODELS / "flotor.toml", MODELS / "observers.toml", MODELS / "actuation.toml", SENSOR_FILE)
         ),
