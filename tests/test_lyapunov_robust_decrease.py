@@ -36,7 +36,7 @@ EPS = 1e-3
 REL_TOL = 2e-3
 
 
-def _problem(ref: RobustReference) -> DecreaseProblem:
+def _problem(ref: RobustReference, symmetric: bool = False) -> DecreaseProblem:
     return decrease_problem(
         ref.x,
         ref.f,
@@ -46,14 +46,18 @@ def _problem(ref: RobustReference) -> DecreaseProblem:
         inequalities=ref.inequalities,
         vanishing=ref.vanishing,
         epsilon=EPS,
+        symmetry=ref.symmetry if symmetric else None,
         **ref.kwargs,
     )
 
 
+@pytest.mark.parametrize("symmetric", [False, True], ids=["full", "symmetric"])
 @pytest.mark.parametrize("make", [uncertain_cubic, moving_equilibrium])
-def test_sublevel_search_reaches_the_exact_level(make: Callable[[], RobustReference]) -> None:
+def test_sublevel_search_reaches_the_exact_level(
+    make: Callable[[], RobustReference], symmetric: bool
+) -> None:
     ref = make()
-    prob = _problem(ref)
+    prob = _problem(ref, symmetric)
     exact = ref.answer(EPS)
     found = largest_certified_level(
         lambda rho: certify_decrease(prob, rho).proved, hi=2 * exact, try_hi=False, rel_tol=REL_TOL
@@ -63,10 +67,13 @@ def test_sublevel_search_reaches_the_exact_level(make: Callable[[], RobustRefere
     assert found.failed > exact * (1 - 2 * REL_TOL)
 
 
+@pytest.mark.parametrize("symmetric", [False, True], ids=["full", "symmetric"])
 @pytest.mark.parametrize("make", [uncertain_cubic, moving_equilibrium])
-def test_level_just_above_the_exact_one_is_rejected(make: Callable[[], RobustReference]) -> None:
+def test_level_just_above_the_exact_one_is_rejected(
+    make: Callable[[], RobustReference], symmetric: bool
+) -> None:
     ref = make()
-    prob = _problem(ref)
+    prob = _problem(ref, symmetric)
     exact = ref.answer(EPS)
     below = certify_decrease(prob, 0.995 * exact)
     above = certify_decrease(prob, 1.005 * exact)
@@ -75,14 +82,49 @@ def test_level_just_above_the_exact_one_is_rejected(make: Callable[[], RobustRef
     assert below.rho == pytest.approx(0.995 * exact) and below.lower is None
 
 
-def test_annulus_lower_level_is_the_exact_ultimate_bound() -> None:
+@pytest.mark.parametrize("symmetric", [False, True], ids=["full", "symmetric"])
+def test_annulus_lower_level_is_the_exact_ultimate_bound(symmetric: bool) -> None:
     ref = disturbed_linear()
-    prob = _problem(ref)
+    prob = _problem(ref, symmetric)
     b_star = ref.answer(EPS)
     assert certify_decrease(prob, 9.0, lower=1.002 * b_star).proved
     assert not certify_decrease(prob, 9.0, lower=0.998 * b_star).proved
     # the whole sublevel set is false (V' > 0 near x = 0 for d != 0): must not be proved
     assert not certify_decrease(prob, 9.0).proved
+
+
+def test_symmetry_splits_the_gram_matrices_and_keeps_invariant_multipliers() -> None:
+    """Under ``x -> -x`` every Gram matrix of ``uncertain_cubic`` splits by the parity of its monomials."""
+    ref = uncertain_cubic()
+    full = decrease_program(_problem(ref), 0.5)
+    sym = decrease_program(_problem(ref, symmetric=True), 0.5)
+    assert sum(g.size for g in sym.gram_blocks) == sum(g.size for g in full.gram_blocks)
+    assert max(g.size for g in sym.gram_blocks) < max(g.size for g in full.gram_blocks)
+    assert len(sym.gram_blocks) > len(full.gram_blocks)
+    main = [c for c in sym.constraints if c.gram is not None]
+    assert len(main) == 1 and len(main[0].blocks) == 2  # even and odd monomials of the main expression
+
+
+def test_block_diagonal_certificate_fails_when_one_block_is_tampered() -> None:
+    ref = uncertain_cubic()
+    prob = _problem(ref, symmetric=True)
+    out = certify_decrease(prob, 0.5)
+    assert out.proved
+    prog = decrease_program(prob, 0.5)
+    assert validate(prog, out.solution).proved
+    main = next(c for c in prog.constraints if c.gram is not None)
+    grams = list(out.solution.gram_values)
+    k = main.extra[0].index
+    grams[k] = grams[k] - 2.0 * np.eye(grams[k].shape[0]) * (1 + float(np.max(np.abs(grams[k]))))
+    assert not validate(prog, replace(out.solution, gram_values=tuple(grams))).proved
+
+
+def test_a_symmetry_the_problem_lacks_is_an_input_error() -> None:
+    ref = uncertain_cubic()
+    with pytest.raises(BadInputError, match=r"V' is not invariant: its term with exponents \[4, 1\]"):
+        decrease_problem(ref.x, ref.f, ref.V, ref.z, inequalities=ref.inequalities, symmetry=[(1, -1)])
+    with pytest.raises(BadInputError, match="generator 0 has 3 entries, expected 2"):
+        decrease_problem(ref.x, ref.f, ref.V, ref.z, symmetry=[(1, -1, 1)])
 
 
 def test_certificate_records_the_statement() -> None:

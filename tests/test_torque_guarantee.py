@@ -17,13 +17,21 @@ import pytest
 
 from workbench.core.errors import BadInputError
 from workbench.core.resources import models_dir
+from workbench.core.sphere_sampling import directions_with_axes
+from workbench.core.tolerances import EXACT_REL, SOS_AGREEMENT_REL
 from workbench.estimation.torque_guarantee import (
+    KAPPA_MAX,
+    N_DIRECTIONS,
+    PRINCIPAL_HALF_TURNS,
     TorqueRegion,
+    _decay_lmi,
     analytic_lyapunov_matrix,
     certify_direction_robust_region,
     general_torque_system,
+    invariant_matrix_basis,
     linearisation,
     max_real_eigenvalue,
+    principal_axes,
     region_problem,
     scaling_residual,
 )
@@ -219,3 +227,87 @@ def test_equivariance_with_the_atlas_at_fixed_direction() -> None:
     assert atlas.validated and ours.validated
     resolution = hi * 0.4**3
     assert abs(ours.rho - atlas.rho) <= resolution
+
+
+# ---------------------------------------------------------------------------------- principal half-turns
+
+
+def _half_turn_matrix(signs: tuple[int, ...]) -> np.ndarray:
+    """The half-turn as a ``6 x 6`` map of ``z = (dm, de)`` (its signs on ``dm`` and ``de``)."""
+    return np.diag(np.array(signs[0:3] + signs[4:7], dtype=float))
+
+
+@pytest.mark.parametrize("name", ["flotor.toml", "simulation_flotor.toml"])
+def test_principal_axes_are_a_rotation_that_diagonalises_J(name: str) -> None:
+    J = _inertia(name)
+    R, moments = principal_axes(J)
+    assert np.linalg.det(R) == pytest.approx(1.0, abs=EXACT_REL)
+    assert np.allclose(R.T @ R, np.eye(3), atol=EXACT_REL)
+    assert np.allclose(R @ np.diag(moments) @ R.T, J, rtol=0, atol=EXACT_REL * np.max(np.abs(J)))
+    assert list(moments) == sorted(moments)
+
+
+def test_invariant_basis_spans_exactly_the_matrices_the_half_turns_fix() -> None:
+    gens = [_half_turn_matrix(g) for g in PRINCIPAL_HALF_TURNS]
+    basis = invariant_matrix_basis()
+    for B in basis:
+        assert all(np.array_equal(G @ B @ G.T, B) for G in gens)
+    # the group average of a random symmetric matrix lies in the span, and the span has dimension 9
+    rng = np.random.default_rng(7)
+    M = rng.standard_normal((6, 6))
+    M = M + M.T
+    g1, g2 = gens
+    avg = (M + g1 @ M @ g1.T + g2 @ M @ g2.T + (g1 @ g2) @ M @ (g1 @ g2).T) / 4
+    coeffs, _, rank, _ = np.linalg.lstsq(np.array([B.ravel() for B in basis]).T, avg.ravel(), rcond=None)
+    assert rank == 9 and np.allclose(np.einsum("k,kij->ij", coeffs, np.array(basis)), avg, atol=1e-12)
+
+
+def test_half_turns_are_symmetries_of_the_principal_system_only() -> None:
+    J = _inertia("flotor.toml")
+    _, moments = principal_axes(J)
+    P = analytic_lyapunov_matrix()
+    region_problem(general_torque_system(np.diag(moments), KP, KV, 0.3), P, symmetric=True)
+    with pytest.raises(BadInputError, match="is not invariant"):
+        region_problem(general_torque_system(J, KP, KV, 0.3), P, symmetric=True)
+
+
+def test_decay_lmi_through_clarabel_matches_cvxpy() -> None:
+    """The direct Clarabel LMI against the same problem written in cvxpy (an independent formulation)."""
+    import cvxpy as cp
+
+    _, moments = principal_axes(_inertia("flotor.toml"))
+    system = general_torque_system(np.diag(moments), KP, KV, 0.4)
+    As = [linearisation(system, 0.4 * d) for d in directions_with_axes(12, np.diag(moments))]
+    for alpha, basis in ((0.0, None), (0.05, None), (0.05, invariant_matrix_basis())):
+        P_d, kappa_d = _decay_lmi(As, alpha, KAPPA_MAX, basis)
+        X = cp.Variable((6, 6), symmetric=True)
+        kappa = cp.Variable()
+        cons = [X >> np.eye(6), kappa * np.eye(6) - X >> 0, kappa <= KAPPA_MAX]
+        cons += [-(A.T @ X + X @ A) - 2 * alpha * X >> 0 for A in As]
+        if basis is not None:  # off the invariant pattern: zero
+            mask = sum(basis) == 0
+            cons += [X[i, j] == 0 for i, j in zip(*np.nonzero(mask), strict=True)]
+        cp.Problem(cp.Minimize(kappa), cons).solve(solver="CLARABEL")
+        assert P_d is not None
+        assert kappa_d == pytest.approx(float(kappa.value), rel=SOS_AGREEMENT_REL)
+        assert np.linalg.eigvalsh(P_d)[0] >= 1 - SOS_AGREEMENT_REL
+
+
+def test_decay_lmi_reports_an_infeasible_rate() -> None:
+    _, moments = principal_axes(_inertia("flotor.toml"))
+    system = general_torque_system(np.diag(moments), KP, KV, 0.4)
+    As = [linearisation(system, 0.4 * d) for d in directions_with_axes(N_DIRECTIONS, np.diag(moments))]
+    fastest = -max(float(np.max(np.linalg.eigvals(A).real)) for A in As)
+    assert _decay_lmi(As, 1.5 * fastest, KAPPA_MAX) == (None, math.inf)
+
+
+def test_region_is_searched_in_principal_axes_and_stated_in_body_axes() -> None:
+    J = _inertia("simulation_flotor.toml")
+    region = certify_direction_robust_region(J, KP, KV, 0.2, steps=2)
+    assert region.validated and np.array_equal(region.J, J)
+    assert "principal axes" in region.certificate_summary
+    R, _ = principal_axes(J)
+    T = np.block([[R, np.zeros((3, 3))], [np.zeros((3, 3)), R]])
+    back = T.T @ region.P @ T  # in principal axes: the invariant pattern, up to rounding
+    off = sum(invariant_matrix_basis()) == 0
+    assert np.max(np.abs(back[off])) <= 1e-12 * np.max(np.abs(back))

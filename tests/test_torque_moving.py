@@ -154,3 +154,20 @@ def test_tumble_keeps_the_momentum_direction_and_energy() -> None:
     Jinv = np.linalg.inv(J)
     energy = [0.5 * h @ (tm._rotation(q) @ Jinv @ tm._rotation(q).T @ h) for q in Q]
     assert max(energy) - min(energy) <= CONSERVATION_REL * energy[0]
+
+
+@pytest.mark.slow
+def test_half_turn_symmetry_changes_the_program_not_the_bound(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The same bisection with the declared half-turn and without it (full Gram matrices): the same b."""
+    sym = tm.ultimate_bound(LAM, KP, KV, 0.1, 5.0, rel=1.0, bracket=(2e-5, 2e-4))
+    plain = tm.decrease_problem
+
+    def without_symmetry(*args: object, **kwargs: object) -> object:
+        kwargs.pop("symmetry")
+        return plain(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(tm, "decrease_problem", without_symmetry)
+    full = tm.ultimate_bound(LAM, KP, KV, 0.1, 5.0, rel=1.0, bracket=(2e-5, 2e-4))
+    assert sym.proved and full.proved and sym.b == full.b
+    assert sym.certificate is not None and full.certificate is not None
+    assert max(sym.certificate.gram_sizes) < max(full.certificate.gram_sizes)

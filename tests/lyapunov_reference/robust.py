@@ -45,6 +45,9 @@ class RobustReference:
         ``"sublevel"`` or ``"annulus"``.
     kwargs : dict
         Extra arguments for ``decrease_problem`` (degrees).
+    symmetry : tuple of sign vectors
+        A sign symmetry of the problem (field equivariant, ``V`` and constraints invariant), derived in
+        each docstring.
     """
 
     name: str
@@ -58,6 +61,7 @@ class RobustReference:
     answer: Any
     mode: str
     kwargs: dict[str, Any] = field(default_factory=dict)
+    symmetry: tuple[tuple[int, ...], ...] = ()
 
 
 def uncertain_cubic() -> RobustReference:
@@ -66,7 +70,7 @@ def uncertain_cubic() -> RobustReference:
     ``V' + eps x^2 = -x^2 (2 - eps - 2 p x^2)``, worst at ``p = 1``: the decrease holds on ``{x^2 <= rho}``
     iff ``rho <= 1 - eps/2`` (exact level 1 as ``eps -> 0``). A certificate at that level:
     ``s_{1-p} = 2 x^4``, ``s_rho = 2 x^2`` leaves ``(2 - eps - 2 rho) x^2``; its multiplier ``x^4`` needs
-    SOS half-degree 2.
+    SOS half-degree 2. Symmetry ``x -> -x`` (``p`` fixed): ``f`` is odd in ``x``, ``V`` and the box even.
     """
     x = ca.SX.sym("x", 2)  # (x, p)
     f = ca.vertcat(-x[0] + x[1] * x[0] ** 3, 0)
@@ -82,6 +86,7 @@ def uncertain_cubic() -> RobustReference:
         lambda eps: 1 - eps / 2,
         "sublevel",
         {"sos_half_degree": 2},
+        ((-1, 1),),
     )
 
 
@@ -93,6 +98,7 @@ def moving_equilibrium(sigma: float = 0.5) -> RobustReference:
     |y|``: the decrease holds iff ``|y| <= (2 - eps)/(2 sigma)``, so the exact level is ``((2 - eps) /
     (2 sigma))^2``. At degree 2 the multipliers ``s = a y^2``, ``lam = -B y^2`` reach it exactly: the
     condition ``a B >= 1``, ``2 - eps >= a rho + B sigma^2`` is feasible iff ``2 - eps >= 2 sigma sqrt(rho)``.
+    Symmetry ``(y, p) -> (-y, -p)``: ``-y + p y^2`` is odd under it, ``V`` and ``p^2`` even.
     """
     x = ca.SX.sym("x", 2)  # (y, p)
     f = ca.vertcat(-x[0] + x[1] * x[0] ** 2, 0)
@@ -107,6 +113,7 @@ def moving_equilibrium(sigma: float = 0.5) -> RobustReference:
         (0,),
         lambda eps: ((2 - eps) / (2 * sigma)) ** 2,
         "sublevel",
+        symmetry=((-1, -1),),
     )
 
 
@@ -117,6 +124,7 @@ def disturbed_linear() -> RobustReference:
     decrease holds on ``{b <= V <= rho}`` iff ``b >= 4 / (2 - eps)^2``. The degree-0 certificate
     (``s_low``, ``s_d`` constants) reaches it exactly: ``[[s_low b - s_d, 0, 0], [0, 2 - eps - s_low, -1],
     [0, -1, s_d]] >= 0`` is feasible iff ``b (2 - eps - s_low) s_low >= 1``, best at ``s_low = (2 - eps)/2``.
+    Symmetry ``(x, d) -> (-x, -d)``: ``-x + d`` is odd, ``V`` and ``1 - d^2`` even.
     """
     x = ca.SX.sym("x", 2)  # (x, d)
     f = ca.vertcat(-x[0] + x[1], 0)
@@ -131,6 +139,7 @@ def disturbed_linear() -> RobustReference:
         None,
         lambda eps: 4 / (2 - eps) ** 2,
         "annulus",
+        symmetry=((-1, -1),),
     )
 
 

@@ -29,6 +29,10 @@ SMALL_ANGLE_SQ: Final = 1e-10
 #: Default definiteness margin eps of Lyapunov certificates: V >= eps |x|^2, V' <= -eps |x|^2 (units of V
 #: per unit state squared).
 LYAPUNOV_EPSILON: Final = 1e-6
+#: A candidate LMI's solution (a common Lyapunov matrix) counts as feasible when its smallest eigenvalue,
+#: computed from the returned matrix, is at least minus this fraction of the matrix's largest (a candidate
+#: only: the exact SOS check decides what is proved).
+CANDIDATE_LMI_RESIDUAL_REL: Final = 1e-7
 #: Falsifier: states closer to the equilibrium than this fraction of the sampling radius are not reported.
 FALSIFIER_MIN_RADIUS_REL: Final = 1e-3
 #: Relative width at which the region-of-attraction bisection on rho stops.

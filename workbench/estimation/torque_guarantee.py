@@ -30,11 +30,24 @@ direction sphere, hence (a quadratic form) to be zero, hence (PSD) their ``p``-s
 remaining low-order parts of ``lam_h`` and ``lam_p`` are multiples of the constraints (zero on the set).
 The same vanishing makes a Gram matrix over monomials without a shift singular, so they are dropped.
 
-The constant ``P`` is FOUND from sampled directions only (a common Lyapunov matrix of the linearisations
-over a Fibonacci sphere plus the principal axes with a large common decay rate,
-:func:`common_lyapunov_matrix`, or the atlas's closed-form ``V_a``, exact for ``W = I``); the certificate
+The constant ``P`` is FOUND from sampled directions only (common Lyapunov matrices of the linearisations
+over a Fibonacci sphere plus the principal axes, at several fractions of the largest common decay rate,
+:func:`common_lyapunov_matrices`, or the atlas's closed-form ``V_a``, exact for ``W = I``); the certificate
 then covers all directions. Physical radii are in
 :mod:`workbench.estimation.torque_guarantee_units`.
+
+Principal axes and symmetry
+---------------------------
+:func:`certify_direction_robust_region` (without a given ``P``) works in the principal axes of ``J``
+(:func:`principal_axes`), where ``W`` is diagonal. There the half-turns about the axes
+(:data:`PRINCIPAL_HALF_TURNS`) are sign symmetries of the system, the sphere, the hemisphere and the
+direction set, and the candidates are taken invariant (:func:`invariant_matrix_basis`: an average over the
+group loses no LMI solution). Declared to the engine (:mod:`workbench.lyapunov.sign_symmetry`) they split the
+56 x 56 Gram matrix of the decrease condition into four blocks of 13 to 17, the same certificates at about a
+tenth of the time. The region is then stated in the body axes (``P -> T P T^T``, ``T = diag(R, R)``) and
+its definiteness and ``|e| < 1`` checks are repeated exactly there. The certificate is exact for the
+principal-axis system with the float moments, as the body-axis one was exact for the float inverse of
+``J``; the reconstruction residual ``|R diag R^T - J| / |J|`` (about 1e-16) is in the certificate summary.
 """
 
 from __future__ import annotations
@@ -42,18 +55,18 @@ from __future__ import annotations
 import logging
 import math
 import time
-import warnings
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import Any
 
 import casadi as ca
-import cvxpy as cp
+import clarabel
 import numpy as np
+import scipy.sparse as sp
 
 from workbench.core.errors import BadInputError
 from workbench.core.sphere_sampling import directions_with_axes
-from workbench.core.tolerances import LYAPUNOV_EPSILON
+from workbench.core.tolerances import CANDIDATE_LMI_RESIDUAL_REL, LYAPUNOV_EPSILON
 from workbench.estimation.error_systems import torque_error_system_3d
 from workbench.lyapunov.certificate import exact_positive_definite, verified_positive_definite
 from workbench.lyapunov.level_search import largest_certified_level
@@ -82,6 +95,10 @@ N_DIRECTIONS = 48
 KAPPA_MAX = 100.0
 #: Fraction of the largest common decay rate kept when minimising the condition number of ``P``.
 DECAY_FRACTION = 0.8
+#: Decay fractions of the LMI candidates the region search compares (by their sampled-bound balls, then the
+#: certified ones): a smaller fraction trades decay margin for a rounder ellipsoid, which certified larger
+#: regions on the thesis bodies at low torque (0.5 against 0.8: 291 against 248 rad/s at sigma = 0.1).
+CANDIDATE_DECAY_FRACTIONS: tuple[float, ...] = (0.2, 0.35, 0.5, 0.65, 0.8)
 #: Relative resolution of the decay-rate bisection.
 DECAY_REL_TOL = 0.02
 #: Relative safety on the ``|e| < 1`` bound of a level set (a level is accepted below ``(1 - this)`` of it).
@@ -258,61 +275,171 @@ def analytic_lyapunov_matrix() -> np.ndarray:
     return np.block([[i3, -0.5 * i3], [-0.5 * i3, 0.5 * i3]])
 
 
+def full_matrix_basis() -> list[np.ndarray]:
+    """The 21 symmetric unit matrices of ``6 x 6``: any ``P`` is ``sum c_k B_k``."""
+    out = []
+    for j in range(6):
+        for i in range(j + 1):
+            b = np.zeros((6, 6))
+            b[i, j] = b[j, i] = 1.0
+            out.append(b)
+    return out
+
+
+def invariant_matrix_basis() -> list[np.ndarray]:
+    """The 9 symmetric matrices invariant under the principal half-turns (:data:`PRINCIPAL_HALF_TURNS`).
+
+    ``V = z^T P z`` is invariant iff ``P`` couples only the same axis of ``dm`` and ``de``: per axis ``k``
+    the entries ``(dm_k, dm_k)``, ``(de_k, de_k)`` and ``(dm_k, de_k)``.
+    """
+    out = []
+    for k in range(3):
+        for i, j in ((k, k), (k + 3, k + 3), (k, k + 3)):
+            b = np.zeros((6, 6))
+            b[i, j] = b[j, i] = 1.0
+            out.append(b)
+    return out
+
+
+def _half_turn(axis: int) -> tuple[int, ...]:
+    """Signs of ``(dm, dx0, de, p)`` under the half-turn about principal axis ``axis``."""
+    signs = [1] * 10
+    for base in (0, 4, 7):
+        for k in range(3):
+            if k != axis:
+                signs[base + k] = -1
+    return tuple(signs)
+
+
+#: Sign symmetries of the system in the principal axes of ``J``: the half-turns about the first two axes
+#: (their product is the third's), as sign vectors on ``(dm, dx0, de, p)``. A half-turn ``R`` about a
+#: principal axis commutes with a diagonal ``W`` and with the cross product (``det R = 1``), fixes ``e0``,
+#: the sphere, the hemisphere and ``|p|``, so it maps the error system onto itself.
+PRINCIPAL_HALF_TURNS: tuple[tuple[int, ...], ...] = (_half_turn(0), _half_turn(1))
+
+
+def principal_axes(J: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(R, moments)``: ``J = R diag(moments) R^T`` (float ``eigh``), ``R`` a rotation (``det R = 1``)."""
+    Jm = _inertia(J)
+    moments, R = np.linalg.eigh(Jm)
+    if np.linalg.det(R) < 0:
+        R[:, 2] = -R[:, 2]
+    return R, moments
+
+
+_SQRT2 = math.sqrt(2.0)
+_IU, _JU = np.triu_indices(6)
+_ORDER = np.lexsort((_IU, _JU))  # Clarabel's svec: upper triangle column by column
+_IU, _JU = _IU[_ORDER], _JU[_ORDER]
+_SCALE = np.where(_IU == _JU, 1.0, _SQRT2)
+
+
+def _svec6(m: np.ndarray) -> np.ndarray:
+    """Clarabel ``svec`` of symmetric ``6 x 6`` matrices (the last two axes)."""
+    return m[..., _IU, _JU] * _SCALE
+
+
+def _lmi_residual(As: list[np.ndarray], alpha: float, P: np.ndarray) -> float:
+    """Worst violation of ``P >= I`` and ``-(A^T P + P A) - 2 alpha P >= 0``, relative to ``|P|`` (eigenvalues
+    computed here from the returned ``P``, not the solver's status)."""
+    scale = max(1.0, float(np.max(np.abs(np.linalg.eigvalsh(P)))))
+    worst = max(0.0, 1.0 - float(np.linalg.eigvalsh(P)[0]))
+    stack = np.array([-(A.T @ P + P @ A) - 2 * alpha * P for A in As])
+    worst = max(worst, max(0.0, -float(np.min(np.linalg.eigvalsh(stack)))))
+    return worst / scale
+
+
 def _decay_lmi(
-    As: list[np.ndarray], alpha: float, kappa_max: float | None
+    As: list[np.ndarray], alpha: float, kappa_max: float, basis: list[np.ndarray] | None = None
 ) -> tuple[np.ndarray | None, float]:
     """``P >= I``, ``A_i^T P + P A_i <= -2 alpha P`` for every ``A_i``; minimise ``kappa`` (``P <= kappa I``,
-    ``kappa <= kappa_max`` if given). Returns ``(P, kappa)`` or ``(None, inf)``."""
-    P = cp.Variable((6, 6), symmetric=True)
-    kappa = cp.Variable()
-    cons = [P >> np.eye(6), kappa * np.eye(6) - P >> 0]
-    if kappa_max is not None:
-        cons.append(kappa <= kappa_max)
-    cons += [-(A.T @ P + P @ A) - 2 * alpha * P >> 0 for A in As]
-    prob = cp.Problem(cp.Minimize(kappa), cons)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # a candidate only: the SOS check decides
-            prob.solve(solver="CLARABEL")
-    except cp.error.SolverError as err:
-        log.info("common Lyapunov LMI failed: %s", err)
+    ``kappa <= kappa_max``) with ``P = sum c_k B_k`` over ``basis`` (default: every symmetric matrix).
+
+    Clarabel's own API (a few hundred ``6 x 6`` cones; cvxpy's canonicalisation took 80 % of the time). The
+    point is accepted only when its residuals (:func:`_lmi_residual`) are below
+    :data:`~workbench.core.tolerances.CANDIDATE_LMI_RESIDUAL_REL`, whatever the solver's status says.
+    Returns ``(P, kappa)`` or ``(None, inf)``.
+    """
+    B = np.array(full_matrix_basis() if basis is None else basis)
+    nb = len(B)
+    eye = np.eye(6)
+    blocks_a: list[np.ndarray] = []
+    blocks_b: list[np.ndarray] = []
+    # P - I in S+ (Clarabel: s = b - A v)
+    blocks_a.append(np.column_stack([-_svec6(B).T, np.zeros(21)]))
+    blocks_b.append(-_svec6(eye))
+    # kappa I - P in S+
+    blocks_a.append(np.column_stack([_svec6(B).T, -_svec6(eye)]))
+    blocks_b.append(np.zeros(21))
+    for A in As:
+        M = -(np.einsum("ji,kjl->kil", A, B) + np.einsum("kij,jl->kil", B, A)) - 2 * alpha * B
+        blocks_a.append(np.column_stack([-_svec6(M).T, np.zeros(21)]))
+        blocks_b.append(np.zeros(21))
+    a_nonneg = np.zeros((1, nb + 1))
+    a_nonneg[0, nb] = 1.0
+    a_mat = sp.csc_matrix(np.vstack([a_nonneg, *blocks_a]))
+    b_vec = np.concatenate([[kappa_max], *blocks_b])
+    cones = [clarabel.NonnegativeConeT(1)] + [clarabel.PSDTriangleConeT(6)] * (2 + len(As))
+    q = np.zeros(nb + 1)
+    q[nb] = 1.0
+    opts = clarabel.DefaultSettings()
+    opts.verbose = False
+    sol = clarabel.DefaultSolver(sp.csc_matrix((nb + 1, nb + 1)), q, a_mat, b_vec, cones, opts).solve()
+    if str(sol.status) not in ("Solved", "AlmostSolved"):
         return None, math.inf
-    if prob.status != "optimal" or P.value is None:
+    v = np.asarray(sol.x, dtype=float)
+    P = np.einsum("k,kij->ij", v[:nb], B)
+    if not np.all(np.isfinite(P)) or _lmi_residual(As, alpha, P) > CANDIDATE_LMI_RESIDUAL_REL:
         return None, math.inf
-    v = np.asarray(P.value, dtype=float)
-    return 0.5 * (v + v.T), float(np.asarray(kappa.value))
+    return P, float(v[nb])
 
 
 def common_lyapunov_matrix(
-    system: GeneralTorqueSystem, directions: np.ndarray | None = None
+    system: GeneralTorqueSystem, directions: np.ndarray | None = None, basis: list[np.ndarray] | None = None
 ) -> np.ndarray | None:
+    """:func:`common_lyapunov_matrices` at the one decay fraction :data:`DECAY_FRACTION` (or None)."""
+    found = common_lyapunov_matrices(system, directions, basis, (DECAY_FRACTION,))
+    return found[0][1] if found else None
+
+
+def common_lyapunov_matrices(
+    system: GeneralTorqueSystem,
+    directions: np.ndarray | None = None,
+    basis: list[np.ndarray] | None = None,
+    fractions: tuple[float, ...] = (DECAY_FRACTION,),
+) -> list[tuple[float, np.ndarray]]:
     """A common quadratic Lyapunov matrix of the linearisations over sampled directions (numerical).
 
     The largest common decay rate ``alpha*`` (``A_i^T P + P A_i <= -2 alpha P``, ``I <= P <= KAPPA_MAX I``)
-    is bisected, then ``kappa <= KAPPA_MAX`` is minimised at ``alpha = DECAY_FRACTION alpha*`` (Clarabel):
-    a solid decrease margin with a well-conditioned ``P`` (a tiny margin, e.g. ``P`` near ``I``, gives tiny
-    certified levels). Returns None when no common matrix exists. Only a candidate: the SOS certificate
-    decides.
+    is bisected, then ``kappa <= KAPPA_MAX`` is minimised at ``alpha = f alpha*`` for each decay fraction
+    ``f`` of ``fractions`` (Clarabel): a solid decrease margin with a well-conditioned ``P`` (a tiny margin,
+    e.g. ``P`` near ``I``, gives tiny certified levels; a margin near ``alpha*`` a thin ellipsoid). Returns
+    ``(f, P)`` for each fraction solved (empty when no common matrix exists). Only candidates: the SOS
+    certificate decides. ``basis`` restricts ``P`` to a linear span (e.g. :func:`invariant_matrix_basis`).
     """
     dirs = directions_with_axes(N_DIRECTIONS, system.J) if directions is None else directions
     As = [linearisation(system, system.sigma * d) for d in dirs]
     # the common decay rate cannot exceed any A_i's: alpha* <= -max Re(eig)
     hi = -max(float(np.max(np.linalg.eigvals(A).real)) for A in As)
     if hi <= 0:
-        return None
-    lo, P_lo = 0.0, _decay_lmi(As, 0.0, KAPPA_MAX)[0]
+        return []
+    lo, P_lo = 0.0, _decay_lmi(As, 0.0, KAPPA_MAX, basis)[0]
     if P_lo is None:
-        return None
+        return []
     while hi - lo > DECAY_REL_TOL * hi:
         mid = 0.5 * (lo + hi)
-        P_mid = _decay_lmi(As, mid, KAPPA_MAX)[0]
+        P_mid = _decay_lmi(As, mid, KAPPA_MAX, basis)[0]
         if P_mid is not None:
             lo, P_lo = mid, P_mid
         else:
             hi = mid
-    P, _ = _decay_lmi(As, DECAY_FRACTION * lo, KAPPA_MAX)
-    # the bisection's last feasible matrix if the final solve fails (a solver accident)
-    return P if P is not None else P_lo
+    out: list[tuple[float, np.ndarray]] = []
+    for frac in fractions:
+        P, _ = _decay_lmi(As, frac * lo, KAPPA_MAX, basis)
+        if P is not None:
+            out.append((frac, P))
+    # the bisection's last feasible matrix if every final solve fails (a solver accident)
+    return out or [(1.0, P_lo)]
 
 
 def max_e_norm(P: np.ndarray, rho: float, sigma: float) -> float:
@@ -394,7 +521,7 @@ class TorqueRegion:
     P : numpy.ndarray
         ``(6, 6)`` matrix in ``z = (dm, de)``.
     candidate : str
-        ``"lmi"``, ``"analytic"`` or ``"given"``.
+        ``"lmi (decay f alpha*)"`` (the LMI candidate at decay fraction ``f``), ``"analytic"`` or ``"given"``.
     rho : float
         Largest level validated (0 if none).
     validated : bool
@@ -440,8 +567,13 @@ class TorqueRegion:
     rho_tried: tuple[tuple[float, bool], ...] = ()
 
 
-def region_problem(system: GeneralTorqueSystem, P: np.ndarray) -> DecreaseProblem:
-    """The robust-decrease data of ``V = z^T P z`` for every direction (``vanishing`` = the 7 shifts)."""
+def region_problem(system: GeneralTorqueSystem, P: np.ndarray, symmetric: bool = False) -> DecreaseProblem:
+    """The robust-decrease data of ``V = z^T P z`` for every direction (``vanishing`` = the 7 shifts).
+
+    ``symmetric``: declare the principal half-turns (:data:`PRINCIPAL_HALF_TURNS`; ``J`` diagonal, ``P`` in
+    the span of :func:`invariant_matrix_basis`), which makes the SOS program block-diagonal (checked
+    exactly, else :class:`~workbench.core.errors.BadInputError`).
+    """
     V = ca.mtimes([system.z.T, ca.DM(P), system.z])
     return decrease_problem(
         system.x,
@@ -456,11 +588,17 @@ def region_problem(system: GeneralTorqueSystem, P: np.ndarray) -> DecreaseProble
             f"torque estimator, every direction |p| = {system.sigma!r}, unit sphere, e0 >= 0, "
             f"r = {system.r!r}, lambda_ref = {system.lambda_ref!r} kg m^2"
         ),
+        symmetry=PRINCIPAL_HALF_TURNS if symmetric else None,
     )
 
 
 def _search(
-    system: GeneralTorqueSystem, P: np.ndarray, candidate: str, steps: int, rho_hi: float | None
+    system: GeneralTorqueSystem,
+    P: np.ndarray,
+    candidate: str,
+    steps: int,
+    rho_hi: float | None,
+    symmetric: bool = False,
 ) -> TorqueRegion:
     eig = max_real_eigenvalue(system)
     eps = LYAPUNOV_EPSILON * min(1.0, system.r)
@@ -471,7 +609,7 @@ def _search(
     tried: list[tuple[float, bool]] = []
     summary: dict[float, str] = {}
     t_solve = 0.0
-    problem = region_problem(system, P) if pd and eig < 0 else None
+    problem = region_problem(system, P, symmetric) if pd and eig < 0 else None
 
     def attempt(rho: float) -> bool:
         nonlocal t_solve
@@ -564,17 +702,27 @@ def certify_direction_robust_region(
     TorqueRegion
         ``validated`` only if an exactly validated certificate exists at ``rho``.
     """
-    system = general_torque_system(J, kp, kv, sigma)
     if P is not None:
+        system = general_torque_system(J, kp, kv, sigma)
         Pm = np.asarray(P, dtype=float)
         if Pm.shape != (6, 6) or not np.array_equal(Pm, Pm.T):
             raise BadInputError(f"P must be a symmetric 6x6 matrix, got shape {Pm.shape}")
         return _search(system, Pm, "given", steps, rho_hi)
     t0 = time.perf_counter()
+    Jm = _inertia(J)
+    R, moments = principal_axes(Jm)
+    # the search runs in J's principal axes, where the half-turns are sign symmetries (module notes)
+    system = general_torque_system(np.diag(moments), kp, kv, sigma)
     cands: list[tuple[str, np.ndarray]] = [("analytic", analytic_lyapunov_matrix())]
-    P_lmi = common_lyapunov_matrix(system)
-    if P_lmi is not None:
-        cands.insert(0, ("lmi", P_lmi))
+    # For an invariant P the LMI of a direction d and of its half-turn images are the same constraint
+    # (A(g p) = G A(p) G^T, G^T P G = P), so the sampled directions need not be symmetrised.
+    found = common_lyapunov_matrices(
+        system,
+        directions_with_axes(N_DIRECTIONS, Jm) @ R,
+        invariant_matrix_basis(),
+        CANDIDATE_DECAY_FRACTIONS,
+    )
+    cands = [(f"lmi (decay {frac:g} alpha*)", Pc) for frac, Pc in found] + cands
     # Order by the ball the sampled bound allows (numerical proxy) and certify the next candidate only if
     # its proxy beats the certified ball so far: "keep the better" with fewer SOS solves.
     proxy = [(_proxy_ball(system, Pc), name, Pc) for name, Pc in cands if verified_positive_definite(Pc, 0.0)]
@@ -583,7 +731,7 @@ def certify_direction_robust_region(
     for ball, name, Pc in proxy:
         if results and max(_ball(r) for r in results) >= ball:
             break
-        results.append(_search(system, Pc, name, steps, rho_hi))
+        results.append(_search(system, Pc, name, steps, rho_hi, symmetric=True))
     if not results:
         raise BadInputError("no positive definite candidate P (internal: the analytic V_a is definite)")
     best = max(results, key=_ball)
@@ -596,11 +744,47 @@ def certify_direction_robust_region(
         f" (candidates by sampled-bound ball {[(n, round(b, 4)) for b, n, _ in proxy]}; certified "
         f"{[r.candidate for r in results]}, kept {best.candidate}; {time.perf_counter() - t0:.1f} s)"
     )
+    return _to_body_axes(
+        replace(
+            best,
+            n_solves=sum(r.n_solves for r in results),
+            solve_time_s=sum(r.solve_time_s for r in results),
+            certificate_summary=best.certificate_summary + note,
+        ),
+        Jm,
+        R,
+    )
+
+
+def _to_body_axes(region: TorqueRegion, J: np.ndarray, R: np.ndarray) -> TorqueRegion:
+    """A region found in the principal axes ``R`` of ``J``, stated in the body axes of ``J``.
+
+    ``P_body = T P T^T`` with ``T = diag(R, R)`` (float). The certificate is exact for the principal-axis
+    system (its float moments), as the body-axis one was exact for the float inverse of ``J``; the two
+    frames agree to the reconstruction residual named in the summary. The definiteness and ``|e| < 1``
+    checks are repeated exactly on ``P_body`` (a failure clears ``validated``).
+    """
+    T = np.block([[R, np.zeros((3, 3))], [np.zeros((3, 3)), R]])
+    P = T @ region.P @ T.T
+    P = 0.5 * (P + P.T)
+    moments = np.diag(region.J)
+    resid = float(np.max(np.abs(R @ np.diag(moments) @ R.T - J)) / np.max(np.abs(J)))
+    eps = LYAPUNOV_EPSILON * min(1.0, region.r)
+    pd = verified_positive_definite(P, eps)
+    ok = region.validated and pd and stays_off_equator(P, region.rho, region.sigma)
+    note = (
+        f" (searched and certified in J's principal axes, moments {moments.tolist()} kg m^2, with the "
+        f"half-turn symmetry; |R diag R^T - J| / |J| = {resid:.1e}"
+        + ("" if ok or not region.validated else "; the body-axis P failed the exact re-check")
+        + ")"
+    )
     return replace(
-        best,
-        n_solves=sum(r.n_solves for r in results),
-        solve_time_s=sum(r.solve_time_s for r in results),
-        certificate_summary=best.certificate_summary + note,
+        region,
+        J=J,
+        P=P,
+        validated=ok,
+        P_positive_definite=pd,
+        certificate_summary=region.certificate_summary + note,
     )
 
 

@@ -79,6 +79,10 @@ log = logging.getLogger(__name__)
 #: Torque direction ``n`` of the scaled system (rotational equivariance of ``J = lambda I`` makes it general;
 #: the ball ``|w| <= W`` is itself rotation invariant).
 ROTATION_AXIS_DEFAULT = np.array([0.0, 0.0, 1.0])
+#: The half-turn about that axis as signs of ``(dm, e0, e, w)``: it fixes ``p = sigma n`` and commutes with
+#: ``J = lambda I`` and the cross products, so it maps the system, ``V = kron(Q, I)`` and the constraints onto
+#: themselves; declared to the SOS program it splits every Gram matrix into two blocks (same certificates).
+AXIS_HALF_TURN: tuple[int, ...] = (-1, -1, 1, 1, -1, -1, 1, -1, -1, 1)
 #: Outward rounding factor on float bounds derived from eigenvalues (|e| containment, error bounds).
 _OUTWARD = 1.0 + 1e-9
 
@@ -297,6 +301,7 @@ def ultimate_bound(
         sos_half_degree=1,
         free_degree=2,
         description=f"scaled J = lambda I torque error system, r = {r!r}, sigma = {sigma!r}, |w| <= {W_s!r}",
+        symmetry=(AXIS_HALF_TURN,),
     )
     certs: dict[float, DecreaseCertificate] = {}
     n_solves = 0
@@ -377,6 +382,12 @@ class ScaledEvidence:
     left_hemisphere: bool
 
 
+def _cross_columns(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` for 3-vectors stored as columns: the products and differences of :func:`numpy.cross`, in
+    its order (the same rounding), without its per-call axis handling (most of this loop's time)."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _scaled_rhs(X: np.ndarray, r: float, p: np.ndarray, w: np.ndarray) -> np.ndarray:
     m, e0, e = X[0:3], X[3], X[4:7]
     s = np.where(e0 >= 0, 1.0, -1.0)
@@ -384,7 +395,7 @@ def _scaled_rhs(X: np.ndarray, r: float, p: np.ndarray, w: np.ndarray) -> np.nda
     out = np.empty_like(X)
     out[0:3] = r * (p[:, None] - e * s)
     out[3] = -np.sum(e * u, axis=0)
-    out[4:7] = e0 * u + np.cross(e.T, u.T).T - np.cross(e.T, w.T).T
+    out[4:7] = e0 * u + _cross_columns(e, u) - _cross_columns(e, w)
     return out
 
 

@@ -38,10 +38,11 @@ from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
+import scipy.linalg
 
 from workbench.core.errors import BadInputError
 from workbench.lyapunov.polynomial import Monomial, Polynomial
-from workbench.lyapunov.sos import SOSProgram, SOSSolution, gram_polynomial
+from workbench.lyapunov.sos import GramBlock, SOSConstraint, SOSProgram, SOSSolution, gram_polynomial
 
 __all__ = [
     "Certificate",
@@ -326,7 +327,7 @@ def validate(program: SOSProgram, solution: SOSSolution, description: str = "") 
     grams = [np.asarray(g, dtype=np.float64) for g in solution.gram_values]
     if not np.all(np.isfinite(free)) or not all(np.all(np.isfinite(g)) for g in grams):
         return _failed(solution, "solver returned non-finite values", description)
-    main = {c.gram.index for c in program.constraints if c.gram is not None}
+    main = {b.index for c in program.constraints for b in c.blocks}
     checks: list[GramCheck] = []
     ok = True
     reasons: list[str] = []
@@ -369,8 +370,9 @@ def validate(program: SOSProgram, solution: SOSSolution, description: str = "") 
                 ok = False
                 reasons.append(f"{con.name}: equality residual {worst:.3g} != 0")
             continue
-        block = con.gram
-        q = grams[block.index]
+        # a block-diagonal Gram matrix is checked as one matrix (zeros off its blocks)
+        block = _combined_block(con)
+        q = _combined_gram(con, grams)
         residual = (
             cached[ci][1] if cached is not None else value - gram_polynomial(block.basis, q, program.nvars)
         )
@@ -481,6 +483,23 @@ def _solve_exact(rows: list[list[Fraction]], rhs: list[Fraction]) -> list[Fracti
     return sol
 
 
+def _combined_block(con: SOSConstraint) -> GramBlock:
+    """The constraint's Gram block, or its diagonal blocks joined into one (bases concatenated)."""
+    assert con.gram is not None
+    if not con.extra:
+        return con.gram
+    basis = tuple(m for b in con.blocks for m in b.basis)
+    return GramBlock(con.gram.name, con.gram.index, basis)
+
+
+def _combined_gram(con: SOSConstraint, grams: Sequence[npt.NDArray[np.float64]]) -> npt.NDArray[np.float64]:
+    """The constraint's Gram matrix: its block, or the block-diagonal matrix of its blocks."""
+    assert con.gram is not None
+    if not con.extra:
+        return grams[con.gram.index]
+    return np.asarray(scipy.linalg.block_diag(*[grams[b.index] for b in con.blocks]), dtype=np.float64)
+
+
 def _repair_unabsorbable(
     program: SOSProgram, free: list[Fraction], grams: list[npt.NDArray[np.float64]]
 ) -> list[tuple[Polynomial, Polynomial]] | None:
@@ -499,12 +518,12 @@ def _repair_unabsorbable(
     rhs: list[Fraction] = []
     cache: list[tuple[Polynomial, Polynomial]] = []
     for con in program.constraints:
-        basis = con.gram.basis if con.gram is not None else ()
+        basis = _combined_block(con).basis if con.gram is not None else ()
         counts = _pair_counts(basis)
         plain = con.expr.evaluate(free, grams)
         value = plain
         if con.gram is not None:
-            value = value - gram_polynomial(con.gram.basis, grams[con.gram.index], program.nvars)
+            value = value - gram_polynomial(basis, _combined_gram(con, grams), program.nvars)
         cache.append((plain, value))
         bad = [m for m in value.terms if m not in counts]
         if not bad:

@@ -279,6 +279,8 @@ def certificate_to_json(saved: SavedCertificate, proved: bool | None = None) -> 
     for con in prog.constraints:
         if con.gram is None or con.name not in expected:
             raise ValueError(f"constraint {con.name} is not one of a {c.kind} claim")
+        if con.extra:
+            raise ValueError(f"constraint {con.name}: a block-diagonal Gram matrix has no file format yet")
         free_terms = []
         for t, h in zip(con.expr.free_terms, expected[con.name][2], strict=True):
             basis = [_divide_monomial(p, h) for p in t.polys]

@@ -52,6 +52,7 @@ from workbench.core.tolerances import LYAPUNOV_EPSILON
 from workbench.lyapunov.certificate import Certificate, validate
 from workbench.lyapunov.clarabel_program import FAER_MIN_SVEC
 from workbench.lyapunov.polynomial import Monomial, Polynomial, monomials_up_to, polynomial_from_sx
+from workbench.lyapunov.sign_symmetry import SignSymmetry, sign_symmetry
 from workbench.lyapunov.sos import LinPoly, SOSProgram, SOSSolution, newton_basis
 
 __all__ = [
@@ -89,6 +90,10 @@ class DecreaseProblem:
         Largest total degree of a free (equality) multiplier.
     description : str
         What the set and the field are, in words (copied into each certificate's statement).
+    symmetry : SignSymmetry or None
+        Sign symmetries that leave every polynomial above invariant (checked exactly): the program then
+        has one Gram block per monomial class and invariant free multipliers
+        (:mod:`workbench.lyapunov.sign_symmetry`).
     """
 
     nvars: int
@@ -102,6 +107,7 @@ class DecreaseProblem:
     sos_half_degree: int
     free_degree: int
     description: str = ""
+    symmetry: SignSymmetry | None = None
 
 
 @dataclass(frozen=True)
@@ -124,7 +130,7 @@ class DecreaseCertificate:
         Wall time of the solve plus the exact validation, s.
     gram_sizes : tuple of int
         Side lengths of the Gram matrices: the main expression's, then the multipliers' in the order
-        level, lower level, inequalities.
+        level, lower level, inequalities (under a symmetry each of these is one block per monomial class).
     solution : SOSSolution
         The solver's values (re-validate them against :func:`decrease_program` of other data).
     """
@@ -174,6 +180,7 @@ def decrease_problem(
     sos_half_degree: int = 1,
     free_degree: int = 2,
     description: str = "",
+    symmetry: SignSymmetry | Sequence[Sequence[int]] | None = None,
 ) -> DecreaseProblem:
     """Extract the exact polynomials of a robust-decrease question (module notes).
 
@@ -200,6 +207,10 @@ def decrease_problem(
         Largest total degree of an equality multiplier (>= 0).
     description : str
         Words for the certificate statement.
+    symmetry : SignSymmetry or sequence of sign vectors, optional
+        Sign symmetries of the question (generators, ``+-1`` per variable; module
+        :mod:`workbench.lyapunov.sign_symmetry`). ``V``, ``V'``, the margin and every constraint must be
+        invariant under them; the program is then block-diagonal, with the same certificates.
 
     Returns
     -------
@@ -208,8 +219,9 @@ def decrease_problem(
     Raises
     ------
     BadInputError
-        Mismatched sizes, a non-polynomial expression, a negative margin or degree, or ``vanishing`` that
-        is not an equilibrium set of ``f`` for ``V``. (That the parameters have zero rate in ``f`` is the
+        Mismatched sizes, a non-polynomial expression, a negative margin or degree, ``vanishing`` that
+        is not an equilibrium set of ``f`` for ``V``, or a declared symmetry that one of the polynomials
+        does not have (named). (That the parameters have zero rate in ``f`` is the
         caller's modelling; it is not checked.)
     """
     if not isinstance(x, ca.SX) or x.size2() != 1 or not x.is_symbolic():
@@ -243,8 +255,19 @@ def decrease_problem(
             f"{van}: the set x[{list(van)}] = 0 is not an equilibrium set of f, or V is not quadratic "
             "about it"
         )
+    sym = None
+    if symmetry is not None:
+        sym = symmetry if isinstance(symmetry, SignSymmetry) else sign_symmetry(n, symmetry)
+        if sym.nvars != n:
+            raise BadInputError(f"robust decrease: the symmetry has {sym.nvars} variables, x has {n}")
+        for what, poly in (
+            [("V", vp), ("V'", vdp), ("the margin eps |z|^2", marg)]
+            + [(f"equality {i}", h) for i, h in enumerate(hs)]
+            + [(f"inequality {j}", g) for j, g in enumerate(gs)]
+        ):
+            sym.check_invariant(poly, what)
     return DecreaseProblem(
-        n, vp, vdp, marg, hs, gs, van, float(epsilon), sos_half_degree, free_degree, description
+        n, vp, vdp, marg, hs, gs, van, float(epsilon), sos_half_degree, free_degree, description, sym
     )
 
 
@@ -261,11 +284,26 @@ def _sos_basis(problem: DecreaseProblem, multiplied: Polynomial) -> list[Monomia
 def _free_basis(problem: DecreaseProblem, multiplied: Polynomial) -> list[Monomial]:
     """Monomials of a free multiplier of ``multiplied`` (order >= 2 - order(multiplied) when vanishing)."""
     need = 0 if problem.vanishing is None else max(0, 2 - _poly_order(multiplied, problem.vanishing))
-    return [
+    out = [
         m
         for m in monomials_up_to(problem.nvars, problem.free_degree, 0)
         if _order(m, problem.vanishing) >= need
     ]
+    # an invariant constraint takes an invariant multiplier (the group average of any other is one)
+    return out if problem.symmetry is None else problem.symmetry.invariant(out)
+
+
+def _sos_multiplier(
+    prog: SOSProgram, problem: DecreaseProblem, basis: Sequence[Monomial], name: str
+) -> LinPoly:
+    """An SOS multiplier over ``basis``: one Gram block, or one per monomial class under a symmetry."""
+    if problem.symmetry is None:
+        return prog.new_sos_poly(basis, name)[0]
+    parts = [prog.new_sos_poly(b, f"{name}_c{k}")[0] for k, b in enumerate(problem.symmetry.split(basis))]
+    total = parts[0] if parts else prog.new_sos_poly([], name)[0]
+    for part in parts[1:]:
+        total = total + part
+    return total
 
 
 def decrease_program(problem: DecreaseProblem, rho: float, *, lower: float | None = None) -> SOSProgram:
@@ -290,14 +328,14 @@ def decrease_program(problem: DecreaseProblem, rho: float, *, lower: float | Non
     n = problem.nvars
     prog = SOSProgram(n)
     level = Polynomial.constant(n, Fraction(rho)) - problem.V
-    s_rho, _ = prog.new_sos_poly(_sos_basis(problem, level), "s_rho")
+    s_rho = _sos_multiplier(prog, problem, _sos_basis(problem, level), "s_rho")
     expr = LinPoly.from_polynomial(-problem.vdot - problem.margin) - s_rho.times(level)
     if lower is not None:
         above = problem.V - Polynomial.constant(n, Fraction(lower))
-        s_low, _ = prog.new_sos_poly(_sos_basis(problem, above), "s_low")
+        s_low = _sos_multiplier(prog, problem, _sos_basis(problem, above), "s_low")
         expr = expr - s_low.times(above)
     for j, g in enumerate(problem.inequalities):
-        s_j, _ = prog.new_sos_poly(_sos_basis(problem, g), f"s_g{j}")
+        s_j = _sos_multiplier(prog, problem, _sos_basis(problem, g), f"s_g{j}")
         expr = expr - s_j.times(g)
     for i, h in enumerate(problem.equalities):
         lam, _ = prog.new_free_poly(_free_basis(problem, h), f"lam_h{i}")
@@ -305,7 +343,11 @@ def decrease_program(problem: DecreaseProblem, rho: float, *, lower: float | Non
     basis = newton_basis(expr.structural_support(), n, prog.basis_method)
     if problem.vanishing is not None:
         basis = [m for m in basis if _order(m, problem.vanishing) >= 1]
-    prog.add_sos(expr, "decrease", basis=basis)
+    if problem.symmetry is not None:
+        # one diagonal Gram block per monomial class (an invariant SOS polynomial needs no other entries)
+        prog.add_sos(expr, "decrease", blocks=problem.symmetry.split(basis))
+    else:
+        prog.add_sos(expr, "decrease", basis=basis)
     return prog
 
 
@@ -337,8 +379,9 @@ def certify_decrease(
         Lower level of the annulus; None proves the whole sublevel set.
     solver : str
         Solver for :meth:`~workbench.lyapunov.sos.SOSProgram.solve`. ``"auto"`` (default) takes Clarabel
-        through its own API (``"CLARABEL_DIRECT"``, the supernodal ``faer`` factorisation) when a Gram block
-        is larger than :data:`~workbench.lyapunov.clarabel_program.FAER_MIN_SVEC` entries, else cvxpy's
+        through its own API (``"CLARABEL_DIRECT"``, the supernodal ``faer`` factorisation) when the Gram
+        blocks together have more than :data:`~workbench.lyapunov.clarabel_program.FAER_MIN_SVEC` ``svec``
+        entries, else cvxpy's
         Clarabel with its SCS fallback (``"CLARABEL"``). On the guarantee's 66 x 66 Gram programs the direct
         path solved in 13 s what cvxpy's took 20 s for, with the same status and validated level; on small
         programs cvxpy's path validates closer to the exact level (the reference problems).
@@ -355,7 +398,7 @@ def certify_decrease(
     statement = decrease_statement(problem, rho, lower)
     t0 = time.perf_counter()
     if solver == "auto":
-        big = max((g.size * (g.size + 1) // 2 for g in prog.gram_blocks), default=0) > FAER_MIN_SVEC
+        big = sum(g.size * (g.size + 1) // 2 for g in prog.gram_blocks) > FAER_MIN_SVEC
         solver = "CLARABEL_DIRECT" if big else "CLARABEL"
     sol = prog.solve(solver=solver)
     cert = validate(prog, sol, statement)
@@ -368,9 +411,16 @@ def certify_decrease(
         problem.epsilon,
         sol.n_rows,
         elapsed,
-        (prog.gram_blocks[-1].size, *(g.size for g in prog.gram_blocks[:-1])),
+        _gram_sizes(prog),
         sol,
     )
+
+
+def _gram_sizes(prog: SOSProgram) -> tuple[int, ...]:
+    """The main expression's block(s) first (largest first), then the multipliers' in program order."""
+    main = [b for con in prog.constraints for b in con.blocks]
+    rest = [g.size for g in prog.gram_blocks if g not in main]
+    return (*sorted((g.size for g in main), reverse=True), *rest)
 
 
 def robust_decrease(
@@ -389,6 +439,7 @@ def robust_decrease(
     free_degree: int = 2,
     solver: str = "auto",
     description: str = "",
+    symmetry: SignSymmetry | Sequence[Sequence[int]] | None = None,
 ) -> DecreaseCertificate:
     """One-shot :func:`decrease_problem` then :func:`certify_decrease` (see both for the parameters).
 
@@ -409,5 +460,6 @@ def robust_decrease(
         sos_half_degree=sos_half_degree,
         free_degree=free_degree,
         description=description,
+        symmetry=symmetry,
     )
     return certify_decrease(problem, rho, lower=lower, solver=solver)

@@ -224,11 +224,21 @@ def gram_polynomial(basis: Sequence[Monomial], gram: npt.ArrayLike, nvars: int) 
 
 @dataclass(frozen=True)
 class SOSConstraint:
-    """``expr - z^T Q z = 0`` with ``Q = gram`` PSD, i.e. ``expr`` is SOS (``gram`` None: ``expr = 0``)."""
+    """``expr - z^T Q z = 0`` with ``Q = gram`` PSD, i.e. ``expr`` is SOS (``gram`` None: ``expr = 0``).
+
+    ``extra`` holds further diagonal blocks of the same Gram matrix (a block-diagonal ``Q`` over the
+    concatenated bases, e.g. one block per monomial class of a symmetry): ``expr = sum_k z_k^T Q_k z_k``.
+    """
 
     name: str
     expr: LinPoly
     gram: GramBlock | None
+    extra: tuple[GramBlock, ...] = ()
+
+    @property
+    def blocks(self) -> tuple[GramBlock, ...]:
+        """Every diagonal block of this constraint's Gram matrix (empty for an equality)."""
+        return () if self.gram is None else (self.gram, *self.extra)
 
 
 @dataclass(frozen=True)
@@ -406,8 +416,25 @@ class SOSProgram:
         return LinPoly(self.nvars, Polynomial(self.nvars), (), (_GramTerm(block, one),)), block
 
     # -- constraints -----------------------------------------------------------------------------------
-    def add_sos(self, expr: LinPoly, name: str = "sos", basis: Sequence[Monomial] | None = None) -> GramBlock:
-        """Constrain ``expr`` to be a sum of squares; returns its Gram block."""
+    def add_sos(
+        self,
+        expr: LinPoly,
+        name: str = "sos",
+        basis: Sequence[Monomial] | None = None,
+        blocks: Sequence[Sequence[Monomial]] | None = None,
+    ) -> GramBlock:
+        """Constrain ``expr`` to be a sum of squares; returns its (first) Gram block.
+
+        ``blocks`` (instead of ``basis``) makes the Gram matrix block-diagonal, one PSD block per basis.
+        """
+        if blocks is not None:
+            if basis is not None:
+                raise ValueError("add_sos: give basis or blocks, not both")
+            parts = [tuple(tuple(m) for m in b) for b in blocks] or [()]
+            gram = self.new_gram(parts[0], f"Q_{name}")
+            extra = tuple(self.new_gram(b, f"Q_{name}_b{k}") for k, b in enumerate(parts[1:], start=1))
+            self.constraints.append(SOSConstraint(name, expr, gram, extra))
+            return gram
         if basis is None:
             basis = newton_basis(expr.structural_support(), self.nvars, self.basis_method)
         gram = self.new_gram(basis, f"Q_{name}")
@@ -448,7 +475,7 @@ class SOSProgram:
 
     # -- assembly --------------------------------------------------------------------------------------
     def _triplets(
-        self, expr: LinPoly, gram: GramBlock | None, gram_offsets: list[int]
+        self, expr: LinPoly, grams_of: Sequence[GramBlock], gram_offsets: list[int]
     ) -> tuple[list[npt.NDArray[np.int64]], list[npt.NDArray[np.int64]], list[npt.NDArray[np.float64]]]:
         """(monomials, global column, value) triplets of ``expr - z^T Q z``; column -1 is the constant."""
         monos, cols, vals = [], [], []
@@ -463,8 +490,7 @@ class SOSProgram:
                 cols.append(np.full(len(c), t.block.start + k, dtype=np.int64))
                 vals.append(c)
         grams = [(gt.block, gt.multiplier) for gt in expr.gram_terms]
-        if gram is not None:
-            grams.append((gram, Polynomial.constant(self.nvars, -1)))
+        grams += [(g, Polynomial.constant(self.nvars, -1)) for g in grams_of]
         for block, mult in grams:
             k = block.size
             if k == 0:
@@ -517,7 +543,7 @@ class SOSProgram:
         rows_all, cols_all, vals_all, const_rows, const_vals = [], [], [], [], []
         row0 = 0
         for con in self.constraints:
-            monos, cols, vals = self._triplets(con.expr, con.gram, gram_offsets)
+            monos, cols, vals = self._triplets(con.expr, con.blocks, gram_offsets)
             mono = np.vstack([m for m in monos if len(m)]) if any(len(m) for m in monos) else None
             if mono is None:
                 continue

@@ -271,42 +271,78 @@ def simulate_errors(
     """Vectorised RK4 of the error dynamics (4.84) along the prescribed motion; returns final ``(4, n)``
     states.
 
-    ``X = (x, x')`` per column; ``x' '' = D^-1 (-C(q, q') x' - C(q, q' - x') x' - Kp x - kv D x' + u0)``.
+    ``X = (x, x')`` per column; ``x'' = D^-1 (-C(q, q') x' - C(q, q' - x') x' - Kp x - kv D x' + u0)``. With
+    the Christoffel form of ``C`` (``h = a2 sin q2``) the bracket is, per row,
+
+        b1 = (2 h q2' - kv D11) v1 + (2 h (q1' + q2') - kv D12) v2 - h v2 (2 v1 + v2) - kp1 x1 + u01
+        b2 = (-2 h q1' - kv D12) v1 - kv D22 v2 + h v1^2 - kp2 x2 + u02
+
+    Everything that depends on time only (``q(t)``, ``D``, its inverse) is computed for all RK4 stage times
+    at once, so the loop does a dozen array operations per stage (the samples are few and numpy's per-call
+    overhead dominated). :func:`error_dynamics_residual` checks the result against the arm and the observer
+    simulated separately.
     """
     a1, a2, a3 = arm.a
-    kp = np.array(arm.kp)
+    kp1, kp2 = (float(k) for k in arm.kp)
+    kv = float(arm.kv)
+    n_steps = round(horizon / dt)
+    # stage times t_k, t_k + dt/2, t_k + dt for every step (t accumulated as the loop always did)
+    t_k = np.zeros(n_steps)
+    t = 0.0
+    for i in range(n_steps):
+        t_k[i] = t
+        t += dt
+    times = np.stack([t_k, t_k + dt / 2, t_k + dt])  # (3, n_steps)
+    w = np.array([1.7, 2.9])
+    amp = M / np.sqrt(2) / w
+    ph = np.array([0.0, 0.6])
+    q2 = amp[1] * np.sin(w[1] * times + ph[1]) + 0.8
+    qd1 = amp[0] * w[0] * np.cos(w[0] * times + ph[0])
+    qd2 = amp[1] * w[1] * np.cos(w[1] * times + ph[1])
+    c, h = np.cos(q2), a2 * np.sin(q2)
+    d11, d12, d22 = a1 + 2 * a2 * c, a3 + a2 * c, np.full_like(c, a3)
+    det = d11 * d22 - d12 * d12
+    i11, i12, i22 = d22 / det, -d12 / det, d11 / det
+    coef = np.stack(
+        [
+            2 * h * qd2 - kv * d11,
+            2 * h * (qd1 + qd2) - kv * d12,
+            h,
+            -2 * h * qd1 - kv * d12,
+            -kv * d22,
+            i11,
+            i12,
+            i22,
+        ]
+    )  # (8, 3, n_steps)
+    u01, u02 = float(u0[0]), float(u0[1])
 
-    def rhs(t: float, X: np.ndarray) -> np.ndarray:
-        q, qd, _ = _trajectory(t, M)
-        c, s = math.cos(q[1]), math.sin(q[1])
-        D = np.array([[a1 + 2 * a2 * c, a3 + a2 * c], [a3 + a2 * c, a3]])
-        Dinv = np.linalg.inv(D)
-        h = a2 * s
-        xe, ve = X[0:2], X[2:4]
-        y = qd[:, None] - ve
-        # C(q, q') v + C(q, y) v with the Christoffel form
-        c1 = np.array([[-h * qd[1], -h * (qd[0] + qd[1])], [h * qd[0], 0.0]]) @ ve
-        c2 = np.stack([-h * y[1] * ve[0] - h * (y[0] + y[1]) * ve[1], h * y[0] * ve[0]])
-        acc = Dinv @ (-c1 - c2 - kp[:, None] * xe - arm.kv * (D @ ve) + u0[:, None])
-        return np.concatenate([ve, acc])
+    def acc(
+        k: np.ndarray, x1: np.ndarray, x2: np.ndarray, v1: np.ndarray, v2: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        A1, A2, hh, B1, B2, I11, I12, I22 = k
+        b1 = A1 * v1 + A2 * v2 - hh * v2 * (2 * v1 + v2) - kp1 * x1 + u01
+        b2 = B1 * v1 + B2 * v2 + hh * v1 * v1 - kp2 * x2 + u02
+        return I11 * b1 + I12 * b2, I12 * b1 + I22 * b2
 
-    X = X0.copy()
+    x1, x2, v1, v2 = (np.array(X0[i], dtype=float) for i in range(4))
+    half, sixth = dt / 2, dt / 6
     # diverging samples (rays beyond the region) may overflow; they are classified, not errors
     with np.errstate(over="ignore", invalid="ignore"):
-        X = _rk4_loop(rhs, X, horizon, dt)
-    return X
-
-
-def _rk4_loop(rhs: Any, X: np.ndarray, horizon: float, dt: float) -> np.ndarray:
-    t = 0.0
-    for _ in range(round(horizon / dt)):
-        k1 = rhs(t, X)
-        k2 = rhs(t + dt / 2, X + dt / 2 * k1)
-        k3 = rhs(t + dt / 2, X + dt / 2 * k2)
-        k4 = rhs(t + dt, X + dt * k3)
-        X = X + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        t += dt
-    return X
+        for i in range(n_steps):
+            k0, km, k1 = coef[:, 0, i], coef[:, 1, i], coef[:, 2, i]
+            a1_, a2_ = acc(k0, x1, x2, v1, v2)
+            y1, y2, z1, z2 = x1 + half * v1, x2 + half * v2, v1 + half * a1_, v2 + half * a2_
+            b1_, b2_ = acc(km, y1, y2, z1, z2)
+            y1b, y2b, z1b, z2b = x1 + half * z1, x2 + half * z2, v1 + half * b1_, v2 + half * b2_
+            c1_, c2_ = acc(km, y1b, y2b, z1b, z2b)
+            y1c, y2c, z1c, z2c = x1 + dt * z1b, x2 + dt * z2b, v1 + dt * c1_, v2 + dt * c2_
+            d1_, d2_ = acc(k1, y1c, y2c, z1c, z2c)
+            x1 = x1 + sixth * (v1 + 2 * z1 + 2 * z1b + z1c)
+            x2 = x2 + sixth * (v2 + 2 * z2 + 2 * z2b + z2c)
+            v1 = v1 + sixth * (a1_ + 2 * b1_ + 2 * c1_ + d1_)
+            v2 = v2 + sixth * (a2_ + 2 * b2_ + 2 * c2_ + d2_)
+    return np.stack([x1, x2, v1, v2])
 
 
 def error_dynamics_residual(
@@ -361,6 +397,9 @@ def theorem4_check(
 ) -> dict[str, Any]:
     """Sample initial errors inside (4.86) (all must converge) and along rays beyond it (empirical radius).
 
+    The rays at all radii (multiples of the Theorem 4 radius) run in one batch at the step the largest
+    radius needs.
+
     Returns the Theorem 4 radius, the SOS radius, the converged fraction inside the region, and the smallest
     sampled radius at which a trajectory failed to converge (``|X - Xb| > 1e-2`` of its start, or growth).
     """
@@ -383,12 +422,16 @@ def theorem4_check(
     dirs /= np.linalg.norm(dirs, axis=0)
     first_fail = None
     base = max(th["radius"], 1e-3)
-    for k in mult:
-        X0b = xb[:, None] + dirs * base * k
-        Xb = simulate_errors(arm, M, u0v, X0b, horizon=horizon, dt=min(2e-3, 2e-3 / math.sqrt(k)))
-        eb = np.linalg.norm(Xb - xb[:, None], axis=0)
-        if np.any(~np.isfinite(eb)) or np.any(eb > 1e-2 * base * k):
-            first_fail = base * k
+    # every ray radius in one batch, at the step the largest radius needs (2e-3 s / sqrt(k)); the first
+    # failing radius is the smallest multiple at which some ray fails
+    radii = np.repeat(base * mult, nd)
+    X0b = xb[:, None] + np.tile(dirs, len(mult)) * radii
+    Xb = simulate_errors(arm, M, u0v, X0b, horizon=horizon, dt=min(2e-3, 2e-3 / math.sqrt(mult[-1])))
+    eb = np.linalg.norm(Xb - xb[:, None], axis=0)
+    failed = ~np.isfinite(eb) | (eb > 1e-2 * radii)
+    for j, k in enumerate(mult):
+        if np.any(failed[j * nd : (j + 1) * nd]):
+            first_fail = float(base * k)
             break
     out: dict[str, Any] = {
         "theorem4": th,

@@ -27,6 +27,7 @@ from workbench.studies.atlas.regional import (
     analytic_lyapunov_matrix,
     analytic_roa_level,
     capture_sets,
+    half_turn_average,
     sampled_level_bound,
     sos_region_of_attraction,
 )
@@ -110,7 +111,8 @@ def analyse_cell(spec: CellSpec, config: AtlasConfig) -> dict[str, Any]:
                 regions.append(analytic_identity_region(r, sigma, rho_a * (1 - 1e-3)))
         # for zeta > 2 (r < 1/16) the LMI candidate certified no more than V_a in the full sweep: skip it
         if lmi is not None and ((config.lmi_sos and r >= 1 / 16) or rho_a is None):
-            P = lmi.P / float(np.linalg.eigvalsh(lmi.P)[-1])
+            P = half_turn_average(lmi.P)
+            P = P / float(np.linalg.eigvalsh(P)[-1])
             hi = sampled_level_bound(r, sigma, P)
             regions.append(sos_region_of_attraction(r, sigma, P, "lmi", rho_hi=hi, steps=config.sos_steps))
     for reg in regions:

@@ -26,6 +26,8 @@ import numpy as np
 from workbench.core.tolerances import LYAPUNOV_EPSILON
 from workbench.lyapunov import LinPoly, Polynomial, SOSProgram, monomials_up_to, polynomial_from_sx, validate
 from workbench.lyapunov.level_search import largest_certified_level
+from workbench.lyapunov.sign_symmetry import SignSymmetry, sign_symmetry
+from workbench.lyapunov.sos import newton_basis
 from workbench.studies.atlas.numbers import TORQUE_AXIS
 
 __all__ = [
@@ -57,6 +59,32 @@ def _shifted_polynomial_system(r: float, sigma: float) -> tuple[ca.SX, ca.SX, ca
     h = 2 * c * x[3] + x[3] ** 2 + 2 * sigma * x[6] + ca.sumsqr(x[4:7])
     z = ca.vertcat(x[0:3], x[4:7])
     return x, f, h, e0, z
+
+
+#: The half-turn about the torque axis (``z``) as signs of ``(dm, dx0, de)``: it fixes ``p = sigma n`` and
+#: commutes with the cross product, so it maps the shifted system, the sphere and the hemisphere onto
+#: themselves. For an invariant ``V`` (``P`` couples x/y components only among themselves) the SOS program
+#: splits into two blocks with the same certificates (:mod:`workbench.lyapunov.sign_symmetry`).
+AXIS_HALF_TURN: tuple[int, ...] = (-1, -1, 1, 1, -1, -1, 1)
+
+
+def half_turn_invariant(P: np.ndarray) -> bool:
+    """True when ``z^T P z`` is exactly invariant under :data:`AXIS_HALF_TURN` (no x/y-z coupling)."""
+    s = np.array([AXIS_HALF_TURN[i] for i in (0, 1, 2, 4, 5, 6)], dtype=float)
+    return bool(np.all(np.asarray(P)[np.outer(s, s) < 0] == 0))
+
+
+def half_turn_average(P: np.ndarray) -> np.ndarray:
+    """The average of ``P`` over the half-turn (its x/y-z couplings set to zero).
+
+    The linearisation ``A`` of the cell commutes with the half-turn ``G``, so if ``P`` satisfies a
+    Lyapunov LMI for ``A`` so does ``G P G`` and (convexity) their average: a candidate as good, and one
+    for which the SOS program is block-diagonal.
+    """
+    s = np.array([AXIS_HALF_TURN[i] for i in (0, 1, 2, 4, 5, 6)], dtype=float)
+    out = np.array(P, dtype=float)
+    out[np.outer(s, s) < 0] = 0.0
+    return out
 
 
 def analytic_lyapunov_matrix() -> np.ndarray:
@@ -174,20 +202,37 @@ def sos_region_of_attraction(
     tried: list[tuple[float, bool]] = []
     notes: list[str] = []
     t_solve = 0.0
+    sym: SignSymmetry | None = None
+    if half_turn_invariant(P):
+        sym = sign_symmetry(n, [AXIS_HALF_TURN])
+        for what, poly in (("V", vp), ("V'", vdp), ("the sphere", hp), ("e0", gp), ("the margin", marg)):
+            sym.check_invariant(poly, what)
+
+    def sos_multiplier(prog: SOSProgram, name: str) -> LinPoly:
+        basis = monomials_up_to(n, 1, 1)
+        if sym is None:
+            return prog.new_sos_poly(basis, name)[0]
+        parts = [prog.new_sos_poly(b, f"{name}_c{k}")[0] for k, b in enumerate(sym.split(basis))]
+        return parts[0] + parts[1] if len(parts) == 2 else parts[0]
 
     def attempt(rho: float) -> bool:
         nonlocal t_solve
         prog = SOSProgram(n)
-        s1, _ = prog.new_sos_poly(monomials_up_to(n, 1, 1), "s1")
-        s2, _ = prog.new_sos_poly(monomials_up_to(n, 1, 1), "s2")
-        lam, _ = prog.new_free_poly(monomials_up_to(n, 2, 0), "lam")
+        s1 = sos_multiplier(prog, "s1")
+        s2 = sos_multiplier(prog, "s2")
+        free = monomials_up_to(n, 2, 0)
+        lam, _ = prog.new_free_poly(free if sym is None else sym.invariant(free), "lam")
         expr = (
             LinPoly.from_polynomial(-vdp - marg)
             - s1.times(Polynomial.constant(n, Fraction(rho)) - vp)
             - s2.times(gp)
             - lam.times(hp)
         )
-        prog.add_sos(expr, "roa")
+        if sym is None:
+            prog.add_sos(expr, "roa")
+        else:
+            basis = newton_basis(expr.structural_support(), n, prog.basis_method)
+            prog.add_sos(expr, "roa", blocks=sym.split(basis))
         prog.maximize_gram_margin(1.0)
         t0 = time.perf_counter()
         sol = prog.solve()
