@@ -22,6 +22,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from workbench.core.errors import BadInputError
+from workbench.estimation.torque_guarantee import PRINCIPAL_HALF_TURNS
 from workbench.lyapunov.analysis_common import margin_polynomial, scalar_polynomial
 from workbench.lyapunov.polynomial import Polynomial, monomials_up_to
 from workbench.lyapunov.region_size import ellipsoid_volume
@@ -251,7 +252,8 @@ def test_torque_system_region_grows_beyond_the_analytic_one() -> None:
         "level_upper_hint": _hemisphere_cap(_SIGMA),
         "level_guess": rho_a,
     }
-    res = enlarge_region(f, x, 2, iterations=2, **kw)
+    # the half-turn about the torque axis: block-diagonal programs, the same search (checked exactly)
+    res = enlarge_region(f, x, 2, iterations=2, symmetry=[regional.AXIS_HALF_TURN], **kw)
     assert res.proved and all(c.proved for c in res.certificates) and res.v_states == _ZIDX
     assert res.V_polynomial is not None and res.size is not None and res.size.method == "exact"
     vz = restrict(res.V_polynomial, _ZIDX)
@@ -307,6 +309,7 @@ def test_one_certificate_for_every_torque_direction() -> None:
         sampler=sample,
         level_upper_hint=_hemisphere_cap(_SIGMA),
         level_guess=rho_a,
+        symmetry=PRINCIPAL_HALF_TURNS,  # J = I: every half-turn about a coordinate axis
     )
     assert res.proved and all(cert.proved for cert in res.certificates) and res.v_states == _ZIDX
     assert res.V_polynomial is not None and res.size is not None

@@ -160,3 +160,24 @@ def test_first_crossing_levels_on_a_circle() -> None:
     dirs = vs._directions(2, 0, 64)
     levels = first_crossing_levels(v, v - 4, dirs)
     assert np.allclose(levels, 4.0, rtol=1e-12)
+
+
+def test_declared_odd_symmetry_gives_the_same_region() -> None:
+    """Reversed Van der Pol is odd (``f(-x) = -f(x)``): searching among even ``V`` with block-diagonal
+    programs reaches the same certified region as the full search (to the solver's accuracy)."""
+    x, f = _vdp()
+    plain = enlarge_region(f, x, 4, iterations=2)
+    sym = enlarge_region(f, x, 4, iterations=2, symmetry=[(-1, -1)])
+    assert plain.proved and sym.proved and all(c.proved for c in sym.certificates)
+    assert sym.V_polynomial is not None and all(sum(m) % 2 == 0 for m in sym.V_polynomial.terms)
+    assert plain.size is not None and sym.size is not None
+    assert sym.size.value == pytest.approx(plain.size.value, rel=1e-2)
+    _check_region(sym, x, f)
+
+
+def test_a_symmetry_the_field_lacks_is_refused() -> None:
+    x, f = _vdp()
+    with pytest.raises(BadInputError, match=r"f\[0\] has the term with exponents \[0, 1\]"):
+        enlarge_region(f, x, 2, symmetry=[(-1, 1)])
+    with pytest.raises(BadInputError, match="V0 is not invariant"):
+        enlarge_region(f, x, 2, V0=x[0] ** 2 + x[1] ** 2 + x[0] ** 3, symmetry=[(-1, -1)])

@@ -284,26 +284,11 @@ def _sos_basis(problem: DecreaseProblem, multiplied: Polynomial) -> list[Monomia
 def _free_basis(problem: DecreaseProblem, multiplied: Polynomial) -> list[Monomial]:
     """Monomials of a free multiplier of ``multiplied`` (order >= 2 - order(multiplied) when vanishing)."""
     need = 0 if problem.vanishing is None else max(0, 2 - _poly_order(multiplied, problem.vanishing))
-    out = [
+    return [
         m
         for m in monomials_up_to(problem.nvars, problem.free_degree, 0)
         if _order(m, problem.vanishing) >= need
     ]
-    # an invariant constraint takes an invariant multiplier (the group average of any other is one)
-    return out if problem.symmetry is None else problem.symmetry.invariant(out)
-
-
-def _sos_multiplier(
-    prog: SOSProgram, problem: DecreaseProblem, basis: Sequence[Monomial], name: str
-) -> LinPoly:
-    """An SOS multiplier over ``basis``: one Gram block, or one per monomial class under a symmetry."""
-    if problem.symmetry is None:
-        return prog.new_sos_poly(basis, name)[0]
-    parts = [prog.new_sos_poly(b, f"{name}_c{k}")[0] for k, b in enumerate(problem.symmetry.split(basis))]
-    total = parts[0] if parts else prog.new_sos_poly([], name)[0]
-    for part in parts[1:]:
-        total = total + part
-    return total
 
 
 def decrease_program(problem: DecreaseProblem, rho: float, *, lower: float | None = None) -> SOSProgram:
@@ -326,28 +311,25 @@ def decrease_program(problem: DecreaseProblem, rho: float, *, lower: float | Non
     if lower is not None and not (math.isfinite(lower) and 0 <= lower < rho):
         raise BadInputError(f"robust decrease: lower must be finite with 0 <= lower < rho, got {lower!r}")
     n = problem.nvars
-    prog = SOSProgram(n)
+    # under a symmetry the program splits every Gram matrix by monomial class (SOSProgram.symmetry)
+    prog = SOSProgram(n, symmetry=problem.symmetry)
     level = Polynomial.constant(n, Fraction(rho)) - problem.V
-    s_rho = _sos_multiplier(prog, problem, _sos_basis(problem, level), "s_rho")
+    s_rho = prog.sos_multiplier(_sos_basis(problem, level), "s_rho")
     expr = LinPoly.from_polynomial(-problem.vdot - problem.margin) - s_rho.times(level)
     if lower is not None:
         above = problem.V - Polynomial.constant(n, Fraction(lower))
-        s_low = _sos_multiplier(prog, problem, _sos_basis(problem, above), "s_low")
+        s_low = prog.sos_multiplier(_sos_basis(problem, above), "s_low")
         expr = expr - s_low.times(above)
     for j, g in enumerate(problem.inequalities):
-        s_j = _sos_multiplier(prog, problem, _sos_basis(problem, g), f"s_g{j}")
+        s_j = prog.sos_multiplier(_sos_basis(problem, g), f"s_g{j}")
         expr = expr - s_j.times(g)
     for i, h in enumerate(problem.equalities):
-        lam, _ = prog.new_free_poly(_free_basis(problem, h), f"lam_h{i}")
+        lam, _ = prog.new_free_poly(prog.invariant_basis(_free_basis(problem, h)), f"lam_h{i}")
         expr = expr - lam.times(h)
     basis = newton_basis(expr.structural_support(), n, prog.basis_method)
     if problem.vanishing is not None:
         basis = [m for m in basis if _order(m, problem.vanishing) >= 1]
-    if problem.symmetry is not None:
-        # one diagonal Gram block per monomial class (an invariant SOS polynomial needs no other entries)
-        prog.add_sos(expr, "decrease", blocks=problem.symmetry.split(basis))
-    else:
-        prog.add_sos(expr, "decrease", basis=basis)
+    prog.add_sos(expr, "decrease", basis=basis)
     return prog
 
 

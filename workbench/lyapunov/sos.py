@@ -47,6 +47,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 
 from workbench.lyapunov.polynomial import Monomial, Polynomial, monomials_up_to
+from workbench.lyapunov.sign_symmetry import SignSymmetry
 
 __all__ = [
     "FreeBlock",
@@ -368,9 +369,15 @@ class SOSProgram:
         Gram basis reduction (module notes).
     """
 
-    def __init__(self, nvars: int, basis_method: BasisMethod = "prune") -> None:
+    def __init__(
+        self, nvars: int, basis_method: BasisMethod = "prune", symmetry: SignSymmetry | None = None
+    ) -> None:
         self.nvars = nvars
         self.basis_method: BasisMethod = basis_method
+        #: Sign symmetries of every fixed polynomial of the program (:mod:`workbench.lyapunov.sign_symmetry`):
+        #: :meth:`add_sos` splits its Gram matrix by monomial class, :meth:`sos_multiplier` and
+        #: :meth:`invariant_basis` build invariant multipliers. The caller checks the invariance.
+        self.symmetry = symmetry
         self.free_blocks: list[FreeBlock] = []
         self.gram_blocks: list[GramBlock] = []
         self.constraints: list[SOSConstraint] = []
@@ -409,6 +416,26 @@ class SOSProgram:
         self.gram_blocks.append(block)
         return block
 
+    def sos_multiplier(self, basis: Sequence[Monomial], name: str = "sigma") -> LinPoly:
+        """An SOS polynomial over ``basis``: one Gram block, or one per monomial class under the symmetry.
+
+        Its value at a solution is :meth:`LinPoly.evaluate` (the blocks are not returned).
+        """
+        if self.symmetry is None:
+            return self.new_sos_poly(basis, name)[0]
+        parts = self.symmetry.split(basis)
+        if not parts:
+            return self.new_sos_poly([], name)[0]
+        total = self.new_sos_poly(parts[0], f"{name}_c0")[0]
+        for k, part in enumerate(parts[1:], start=1):
+            total = total + self.new_sos_poly(part, f"{name}_c{k}")[0]
+        return total
+
+    def invariant_basis(self, basis: Sequence[Monomial]) -> list[Monomial]:
+        """``basis`` restricted to the invariant monomials (all of it without a symmetry): the monomials of a
+        free multiplier of an invariant polynomial (the group average of any other multiplier is one)."""
+        return [tuple(m) for m in basis] if self.symmetry is None else self.symmetry.invariant(basis)
+
     def new_sos_poly(self, basis: Sequence[Monomial], name: str = "sigma") -> tuple[LinPoly, GramBlock]:
         """An SOS polynomial ``z^T Q z`` (a multiplier) over the monomial vector ``basis``."""
         block = self.new_gram(basis, name)
@@ -425,8 +452,13 @@ class SOSProgram:
     ) -> GramBlock:
         """Constrain ``expr`` to be a sum of squares; returns its (first) Gram block.
 
-        ``blocks`` (instead of ``basis``) makes the Gram matrix block-diagonal, one PSD block per basis.
+        ``blocks`` (instead of ``basis``) makes the Gram matrix block-diagonal, one PSD block per basis;
+        under the program's symmetry the basis is split by monomial class that way.
         """
+        if blocks is None and self.symmetry is not None:
+            if basis is None:
+                basis = newton_basis(expr.structural_support(), self.nvars, self.basis_method)
+            blocks, basis = self.symmetry.split(basis), None
         if blocks is not None:
             if basis is not None:
                 raise ValueError("add_sos: give basis or blocks, not both")

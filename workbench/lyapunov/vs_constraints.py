@@ -185,13 +185,14 @@ def add_constrained_sos(
     for j, g in enumerate(gs):
         dg = multiplier_degree if multiplier_degree is not None else dtop - g.degree
         basis = vanishing_monomials(n, max(dg, 2) // 2, 1, params)
-        sigma, _ = prog.new_sos_poly(basis, f"sigma_{name}_{j}")
+        sigma = prog.sos_multiplier(basis, f"sigma_{name}_{j}")
         expr = expr - sigma.times(g)
     for i, h in enumerate(hs):
         dh = multiplier_degree if multiplier_degree is not None else dtop - h.degree
         order = min((_y_degree(m, params) for m in h.terms), default=0)
         lam, _ = prog.new_free_poly(
-            vanishing_monomials(n, max(dh, 0), 0, params, max(0, 2 - order)), f"lambda_{name}_{i}"
+            prog.invariant_basis(vanishing_monomials(n, max(dh, 0), 0, params, max(0, 2 - order))),
+            f"lambda_{name}_{i}",
         )
         expr = expr - lam.times(h)
     prog.add_sos(expr, name)

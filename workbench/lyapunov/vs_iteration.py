@@ -63,6 +63,7 @@ from workbench.lyapunov.analysis_common import (
 from workbench.lyapunov.certificate import Certificate, validate
 from workbench.lyapunov.polynomial import Monomial, Polynomial, monomials_up_to
 from workbench.lyapunov.region_size import RegionSize, sublevel_size
+from workbench.lyapunov.sign_symmetry import SignSymmetry, sign_symmetry
 from workbench.lyapunov.sos import LinPoly, SOSProgram
 from workbench.lyapunov.vs_constraints import (
     Sampler,
@@ -259,18 +260,6 @@ def first_crossing_levels(
     return out
 
 
-def gram_polynomial(basis: list[Monomial], gram: npt.NDArray[np.float64], n: int) -> Polynomial:
-    """Exact ``z^T Q z`` for the monomial vector ``z = basis`` and a float Gram matrix (entries exact)."""
-    acc: dict[Monomial, Fraction] = {}
-    for i, bi in enumerate(basis):
-        for j, bj in enumerate(basis):
-            v = float(gram[i, j])
-            if v != 0.0:
-                m = tuple(a + b for a, b in zip(bi, bj, strict=True))
-                acc[m] = acc.get(m, Fraction(0)) + Fraction(v)
-    return Polynomial(n, acc)
-
-
 # -- the three steps -------------------------------------------------------------------------------------
 @dataclass
 class _Context:
@@ -289,6 +278,7 @@ class _Context:
     params: tuple[int, ...] = ()  # zero-rate states outside z (vs_constraints: parameters)
     points: npt.NDArray[np.float64] | None = None  # sampled points of the constraint set
     hint: float | Callable[[Polynomial], float] | None = None
+    symmetry: SignSymmetry | None = None  # sign symmetries of f, V and K (checked by enlarge_region)
     margin: Polynomial = field(init=False)
 
     def __post_init__(self) -> None:
@@ -324,7 +314,7 @@ class _Context:
 
 def _pd_certificate(ctx: _Context, vp: Polynomial) -> Certificate:
     """Validated ``V - eps |z|^2`` SOS (``z = x`` unless ``v_states``)."""
-    prog = SOSProgram(ctx.n)
+    prog = SOSProgram(ctx.n, symmetry=ctx.symmetry)
     prog.add_sos(LinPoly.from_polynomial(vp - ctx.margin), "V_pd")
     prog.maximize_gram_margin(1.0)
     sol = prog.solve(solver=ctx.solver)
@@ -336,8 +326,8 @@ def _level_attempt(
     ctx: _Context, vp: Polynomial, vdot: Polynomial, gamma: float, s1_basis: list[Monomial]
 ) -> tuple[Certificate, Polynomial | None]:
     """Level certificate at ``gamma``; returns it and the multiplier ``s1`` (float Gram, taken exactly)."""
-    prog = SOSProgram(ctx.n)
-    s1, s1_block = prog.new_sos_poly(s1_basis, "s1")
+    prog = SOSProgram(ctx.n, symmetry=ctx.symmetry)
+    s1 = prog.sos_multiplier(s1_basis, "s1")
     g = Polynomial.constant(ctx.n, Fraction(gamma))
     expr = LinPoly.from_polynomial(-vdot - ctx.margin) - s1.times(g - vp)
     ctx.add_decrease(prog, expr)
@@ -348,7 +338,7 @@ def _level_attempt(
     cert = validate(prog, sol, f"V' <= -{ctx.eps:g}|{ctx.zname}|^2 on {{V <= {gamma!r}}}{where}")
     s1p = None
     if cert.proved:
-        s1p = gram_polynomial(s1_basis, cert.gram_values[s1_block.index], ctx.n)
+        s1p = s1.evaluate(cert.free_values, cert.gram_values)
     return cert, s1p
 
 
@@ -428,8 +418,8 @@ def _shape_multiplier(
     status = ""
     for back in _BETA_BACKOFF:
         b = beta * (1 - back)
-        prog = SOSProgram(ctx.n)
-        s2, s2_block = prog.new_sos_poly(s2_basis, "s2")
+        prog = SOSProgram(ctx.n, symmetry=ctx.symmetry)
+        s2 = prog.sos_multiplier(s2_basis, "s2")
         expr = LinPoly.from_polynomial(Polynomial.constant(ctx.n, Fraction(gamma)) - vp) - s2.times(
             Polynomial.constant(ctx.n, Fraction(b)) - p
         )
@@ -439,7 +429,7 @@ def _shape_multiplier(
         ctx.timer.add(sol)
         status = f"solver status {sol.status}, Gram margin {sol.objective}"
         if sol.solved and sol.objective is not None and sol.objective > 0:
-            return b, gram_polynomial(s2_basis, sol.gram_values[s2_block.index], ctx.n), status
+            return b, s2.evaluate(sol.free_values, sol.gram_values), status
     return 0.0, None, status
 
 
@@ -453,8 +443,8 @@ def _v_program(
     beta_fixed: float | None,
 ) -> tuple[SOSProgram, list[Monomial], Any, Any]:
     n = ctx.n
-    prog = SOSProgram(n)
-    basis = ctx.z_monomials(degree, 2)
+    prog = SOSProgram(n, symmetry=ctx.symmetry)
+    basis = prog.invariant_basis(ctx.z_monomials(degree, 2))
     v_lin, v_block = prog.new_free_poly(basis, "V")
     margin = ctx.margin
     one = Polynomial.constant(n, 1)
@@ -540,6 +530,39 @@ def linearised_lyapunov_function(fp: list[Polynomial]) -> Polynomial:
     return Polynomial(n, acc)
 
 
+def _checked_symmetry(
+    symmetry: Sequence[Sequence[int]] | None,
+    n: int,
+    fp: list[Polynomial],
+    vp: Polynomial,
+    shape: Polynomial | None,
+    gs: list[Polynomial],
+    hs: list[Polynomial],
+    v0_default: bool,
+) -> SignSymmetry | None:
+    """The declared sign symmetry, after the exact checks of :func:`enlarge_region` (BadInputError)."""
+    if symmetry is None:
+        return None
+    sym = sign_symmetry(n, symmetry)
+    for i, fi in enumerate(fp):
+        want = sym.monomial_class(tuple(1 if k == i else 0 for k in range(n)))
+        bad = next((m for m, c in fi.terms.items() if c != 0 and sym.monomial_class(m) != want), None)
+        if bad is not None:
+            raise BadInputError(
+                f"enlarge_region: f is not equivariant under the symmetry: f[{i}] has the term with "
+                f"exponents {list(bad)}, which does not change sign with x[{i}]"
+            )
+    if not v0_default:
+        sym.check_invariant(vp, "V0")
+    if shape is not None:
+        sym.check_invariant(shape, "the shape function")
+    for j, g in enumerate(gs):
+        sym.check_invariant(g, f"inequality {j}")
+    for i, h in enumerate(hs):
+        sym.check_invariant(h, f"equality {i}")
+    return sym
+
+
 def enlarge_region(
     f: Any,
     x: Any,
@@ -560,6 +583,7 @@ def enlarge_region(
     sampler: Sampler | None = None,
     level_upper_hint: float | Callable[[Polynomial], float] | None = None,
     level_guess: float = 1.0,
+    symmetry: Sequence[Sequence[int]] | None = None,
 ) -> RegionEnlargement:
     """Enlarge a certified region of attraction ``{V <= rho}`` by the V-s iteration (module notes).
 
@@ -613,6 +637,12 @@ def enlarge_region(
         exceeds; a cap, not a certified value. Only used off R^n or with ``V`` in some states only.
     level_guess : float
         First level tried for ``V0`` (units of V).
+    symmetry : sequence of sign vectors, optional
+        Sign symmetries of the problem (generators, ``+-1`` per state; module
+        :mod:`workbench.lyapunov.sign_symmetry`): ``f`` equivariant (each ``f_i`` changes sign with
+        ``x_i``), ``V0``, the shape and every constraint invariant, all checked exactly.
+        Every program is then block-diagonal and ``V`` is searched among
+        invariant polynomials: the group average of any iterate is one, so nothing is lost.
 
     Returns
     -------
@@ -664,6 +694,10 @@ def enlarge_region(
             restrict(p_fixed, zidx, "shape")
     except ValueError as err:
         raise BadInputError(f"enlarge_region: {err}") from err
+    sym = _checked_symmetry(symmetry, n, fp, vp, p_fixed, gs, hs, V0 is None)
+    if sym is not None and V0 is None:
+        # the Lyapunov solution of an equivariant linearisation is invariant; drop its rounding residue
+        vp = Polynomial(n, {m: c for m, c in vp.terms.items() if sym.is_invariant_monomial(m)})
     points = constraint_points(sampler, n, gs, hs, seed) if sampler is not None and restricted else None
     ctx = _Context(
         n,
@@ -679,6 +713,7 @@ def enlarge_region(
         params=parameter_states(fp, zidx),
         points=points,
         hint=level_upper_hint if restricted else None,
+        symmetry=sym,
     )
     fdeg = max(fi.degree for fi in fp)
     ds = (

@@ -23,9 +23,12 @@ from workbench.estimation.gain_design import DEFAULT_ZETA_GRID, QUICK_ZETA_GRID,
 from workbench.estimation.observer_config import load_observer_config
 from workbench.estimation.torque_discrete import boundary_simulation, spectral_scan
 from workbench.estimation.torque_guarantee import (
+    PRINCIPAL_HALF_TURNS,
     TorqueRegion,
     certify_direction_robust_region,
     general_torque_system,
+    invariant_matrix_basis,
+    principal_axes,
     stays_off_equator,
 )
 from workbench.estimation.torque_guarantee_units import PhysicalRadii, physical_radii
@@ -327,14 +330,20 @@ def vsearch_rows(
     if base is None or not base.region.validated:
         return []
     reg = base.region
-    sysm = general_torque_system(reg.J, reg.kp, reg.kv, reg.sigma)
+    # in J's principal axes with the half-turns (as the region was found): block-diagonal programs
+    R, moments = principal_axes(reg.J)
+    T = np.block([[R, np.zeros((3, 3))], [np.zeros((3, 3)), R]])
+    sysm = general_torque_system(np.diag(moments), reg.kp, reg.kv, reg.sigma)
+    P0 = T.T @ reg.P @ T
+    P0 = 0.5 * (P0 + P0.T)
+    P0[sum(invariant_matrix_basis()) == 0] = 0.0  # the rounding residue off the invariant pattern
     zidx = (0, 1, 2, 4, 5, 6)
     t0 = time.perf_counter()
     res = enlarge_region(
         sysm.f,
         sysm.x,
         2,
-        V0=ca.mtimes([sysm.z.T, ca.DM(reg.P), sysm.z]),
+        V0=ca.mtimes([sysm.z.T, ca.DM(P0), sysm.z]),
         iterations=VSEARCH_ITERATIONS,
         equalities=[sysm.sphere, sysm.direction],
         inequalities=[sysm.hemisphere],
@@ -343,11 +352,13 @@ def vsearch_rows(
         sampler=_constraint_sampler(reg.sigma),
         level_upper_hint=lambda vp: _e_cap(_quadratic_matrix(restrict(vp, zidx)), reg.sigma),
         level_guess=reg.rho,
+        symmetry=PRINCIPAL_HALF_TURNS,
     )
     wall = time.perf_counter() - t0
     after = None
     if res.proved and res.V_polynomial is not None:
-        pm = _quadratic_matrix(restrict(res.V_polynomial, zidx))
+        pm = T @ _quadratic_matrix(restrict(res.V_polynomial, zidx)) @ T.T  # body axes
+        pm = 0.5 * (pm + pm.T)
         ok = stays_off_equator(pm, res.rho, reg.sigma) and all(c.proved for c in res.certificates)
         new = replace(reg, P=pm, rho=res.rho if ok else 0.0, validated=ok, candidate="V-s iteration")
         body = next(b for n, _, b in load_bodies(settings, models) if n == base.body)
