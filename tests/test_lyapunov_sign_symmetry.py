@@ -9,7 +9,7 @@ import pytest
 
 from workbench.core.errors import BadInputError
 from workbench.lyapunov.polynomial import monomials_up_to, polynomial_from_sx
-from workbench.lyapunov.sign_symmetry import sign_symmetry
+from workbench.lyapunov.sign_symmetry import checked_symmetry, sign_symmetry
 
 
 def test_classes_are_the_signs_of_each_generator() -> None:
@@ -55,3 +55,14 @@ def test_check_invariant_names_the_polynomial_and_the_term() -> None:
 def test_bad_generators_are_named(gens: list[tuple[int, ...]], match: str) -> None:
     with pytest.raises(BadInputError, match=match):
         sign_symmetry(3, gens)
+
+
+def test_checked_symmetry_tests_the_field_and_the_fixed_polynomials() -> None:
+    x = ca.SX.sym("x", 2)
+    field = [polynomial_from_sx(-x[1], x), polynomial_from_sx(x[0] + x[0] ** 2 * x[1], x)]
+    sym = checked_symmetry(2, [(-1, -1)], {"V": polynomial_from_sx(x[0] ** 2 + x[1] ** 2, x)}, field)
+    assert sym.flips == ((0, 1),)
+    with pytest.raises(BadInputError, match=r"f\[1\] has the term with exponents \[2, 0\]"):
+        checked_symmetry(2, [(-1, -1)], {}, [field[0], polynomial_from_sx(x[0] ** 2, x)])
+    with pytest.raises(BadInputError, match="the symmetry has 3 variables, the problem 2"):
+        checked_symmetry(2, sign_symmetry(3, [(-1, 1, 1)]), {})

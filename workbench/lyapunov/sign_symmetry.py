@@ -22,13 +22,13 @@ symmetry is an input error, not a silently weaker search.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 from workbench.core.errors import BadInputError
 from workbench.lyapunov.polynomial import Monomial, Polynomial
 
-__all__ = ["SignSymmetry", "sign_symmetry"]
+__all__ = ["SignSymmetry", "checked_symmetry", "sign_symmetry"]
 
 #: A monomial's class: one bit per generator (True: the generator flips its sign).
 MonomialClass = tuple[bool, ...]
@@ -83,6 +83,18 @@ class SignSymmetry:
                     f"(negating variables {[list(self.flips[k]) for k in gens]})"
                 )
 
+    def check_equivariant(self, field: Sequence[Polynomial], what: str = "f") -> None:
+        """Raise :class:`BadInputError` unless each ``field[i]`` changes sign exactly as ``x_i`` does (then
+        ``x' = field(x)`` commutes with every element), naming the first component and term that do not."""
+        for i, fi in enumerate(field):
+            want = self.monomial_class(tuple(1 if k == i else 0 for k in range(self.nvars)))
+            bad = next((m for m, c in fi.terms.items() if c != 0 and self.monomial_class(m) != want), None)
+            if bad is not None:
+                raise BadInputError(
+                    f"sign symmetry: {what} is not equivariant: {what}[{i}] has the term with exponents "
+                    f"{list(bad)}, which does not change sign with x[{i}]"
+                )
+
 
 def sign_symmetry(nvars: int, generators: Sequence[Sequence[int]]) -> SignSymmetry:
     """Validate generators given as sign vectors (``+1``/``-1`` per variable) and build the group.
@@ -115,3 +127,27 @@ def sign_symmetry(nvars: int, generators: Sequence[Sequence[int]]) -> SignSymmet
             raise BadInputError(f"sign symmetry: generator {k} is the identity (no -1 entry)")
         flips.append(flip)
     return SignSymmetry(int(nvars), tuple(flips))
+
+
+def checked_symmetry(
+    nvars: int,
+    generators: SignSymmetry | Sequence[Sequence[int]],
+    invariants: Mapping[str, Polynomial],
+    field: Sequence[Polynomial] | None = None,
+) -> SignSymmetry:
+    """:func:`sign_symmetry` (or the given group) after exact checks: every polynomial of ``invariants``
+    (name to polynomial) invariant, and ``field`` (``x' = field(x)``) equivariant if given.
+
+    Raises
+    ------
+    BadInputError
+        Bad generators, or a polynomial or field that lacks the symmetry (named, with a term).
+    """
+    sym = generators if isinstance(generators, SignSymmetry) else sign_symmetry(nvars, generators)
+    if sym.nvars != nvars:
+        raise BadInputError(f"sign symmetry: the symmetry has {sym.nvars} variables, the problem {nvars}")
+    if field is not None:
+        sym.check_equivariant(field)
+    for what, poly in invariants.items():
+        sym.check_invariant(poly, what)
+    return sym

@@ -63,7 +63,7 @@ from workbench.lyapunov.analysis_common import (
 from workbench.lyapunov.certificate import Certificate, validate
 from workbench.lyapunov.polynomial import Monomial, Polynomial, monomials_up_to
 from workbench.lyapunov.region_size import RegionSize, sublevel_size
-from workbench.lyapunov.sign_symmetry import SignSymmetry, sign_symmetry
+from workbench.lyapunov.sign_symmetry import SignSymmetry, checked_symmetry
 from workbench.lyapunov.sos import LinPoly, SOSProgram
 from workbench.lyapunov.vs_constraints import (
     Sampler,
@@ -530,39 +530,6 @@ def linearised_lyapunov_function(fp: list[Polynomial]) -> Polynomial:
     return Polynomial(n, acc)
 
 
-def _checked_symmetry(
-    symmetry: Sequence[Sequence[int]] | None,
-    n: int,
-    fp: list[Polynomial],
-    vp: Polynomial,
-    shape: Polynomial | None,
-    gs: list[Polynomial],
-    hs: list[Polynomial],
-    v0_default: bool,
-) -> SignSymmetry | None:
-    """The declared sign symmetry, after the exact checks of :func:`enlarge_region` (BadInputError)."""
-    if symmetry is None:
-        return None
-    sym = sign_symmetry(n, symmetry)
-    for i, fi in enumerate(fp):
-        want = sym.monomial_class(tuple(1 if k == i else 0 for k in range(n)))
-        bad = next((m for m, c in fi.terms.items() if c != 0 and sym.monomial_class(m) != want), None)
-        if bad is not None:
-            raise BadInputError(
-                f"enlarge_region: f is not equivariant under the symmetry: f[{i}] has the term with "
-                f"exponents {list(bad)}, which does not change sign with x[{i}]"
-            )
-    if not v0_default:
-        sym.check_invariant(vp, "V0")
-    if shape is not None:
-        sym.check_invariant(shape, "the shape function")
-    for j, g in enumerate(gs):
-        sym.check_invariant(g, f"inequality {j}")
-    for i, h in enumerate(hs):
-        sym.check_invariant(h, f"equality {i}")
-    return sym
-
-
 def enlarge_region(
     f: Any,
     x: Any,
@@ -638,11 +605,8 @@ def enlarge_region(
     level_guess : float
         First level tried for ``V0`` (units of V).
     symmetry : sequence of sign vectors, optional
-        Sign symmetries of the problem (generators, ``+-1`` per state; module
-        :mod:`workbench.lyapunov.sign_symmetry`): ``f`` equivariant (each ``f_i`` changes sign with
-        ``x_i``), ``V0``, the shape and every constraint invariant, all checked exactly.
-        Every program is then block-diagonal and ``V`` is searched among
-        invariant polynomials: the group average of any iterate is one, so nothing is lost.
+        Sign symmetries (:mod:`workbench.lyapunov.sign_symmetry`; ``f`` equivariant, ``V0``, shape and
+        constraints invariant, checked exactly): block-diagonal programs, ``V`` among invariant polynomials.
 
     Returns
     -------
@@ -694,9 +658,10 @@ def enlarge_region(
             restrict(p_fixed, zidx, "shape")
     except ValueError as err:
         raise BadInputError(f"enlarge_region: {err}") from err
-    sym = _checked_symmetry(symmetry, n, fp, vp, p_fixed, gs, hs, V0 is None)
-    if sym is not None and V0 is None:
-        # the Lyapunov solution of an equivariant linearisation is invariant; drop its rounding residue
+    fixed = {f"inequality {j}": g for j, g in enumerate(gs)} | {f"equality {i}": h for i, h in enumerate(hs)}
+    fixed |= ({} if V0 is None else {"V0": vp}) | ({} if p_fixed is None else {"the shape function": p_fixed})
+    sym = None if symmetry is None else checked_symmetry(n, symmetry, fixed, fp)
+    if sym is not None and V0 is None:  # the equivariant linearisation's V is invariant: drop rounding
         vp = Polynomial(n, {m: c for m, c in vp.terms.items() if sym.is_invariant_monomial(m)})
     points = constraint_points(sampler, n, gs, hs, seed) if sampler is not None and restricted else None
     ctx = _Context(

@@ -368,8 +368,13 @@ def build_section(m: GuaranteeMeasurements, out_dir: Path, command: str) -> Sect
             f"{kv:g} "
             "N m s. The torque fraction sigma = |J tau0| / (kp/2) fixes the torque; the direction of the "
             "torque "
-            "is a variable of the certificate, so each proved row holds for every direction at once. "
-            "The certificates are searched in the principal axes of J, where the half-turns about the "
+            "is a variable of the certificate, so each proved row holds for every direction at once.",
+        )
+    )
+    blocks.append(
+        Block(
+            "text",
+            text="The certificates are searched in the principal axes of J, where the half-turns about the "
             "axes map the error system onto itself: each SOS program splits into one block per symmetry "
             "class (the same certificates, found about ten times faster), and the region is then stated "
             "in the body axes and re-checked there.",
