@@ -52,7 +52,7 @@ from workbench.core.tolerances import LYAPUNOV_EPSILON
 from workbench.lyapunov.certificate import Certificate, validate
 from workbench.lyapunov.clarabel_program import FAER_MIN_SVEC
 from workbench.lyapunov.polynomial import Monomial, Polynomial, monomials_up_to, polynomial_from_sx
-from workbench.lyapunov.sign_symmetry import SignSymmetry, sign_symmetry
+from workbench.lyapunov.sign_symmetry import SignSymmetry, checked_symmetry
 from workbench.lyapunov.sos import LinPoly, SOSProgram, SOSSolution, newton_basis
 
 __all__ = [
@@ -255,17 +255,10 @@ def decrease_problem(
             f"{van}: the set x[{list(van)}] = 0 is not an equilibrium set of f, or V is not quadratic "
             "about it"
         )
-    sym = None
-    if symmetry is not None:
-        sym = symmetry if isinstance(symmetry, SignSymmetry) else sign_symmetry(n, symmetry)
-        if sym.nvars != n:
-            raise BadInputError(f"robust decrease: the symmetry has {sym.nvars} variables, x has {n}")
-        for what, poly in (
-            [("V", vp), ("V'", vdp), ("the margin eps |z|^2", marg)]
-            + [(f"equality {i}", h) for i, h in enumerate(hs)]
-            + [(f"inequality {j}", g) for j, g in enumerate(gs)]
-        ):
-            sym.check_invariant(poly, what)
+    fixed = {"V": vp, "V'": vdp, "the margin eps |z|^2": marg}
+    fixed |= {f"equality {i}": h for i, h in enumerate(hs)}
+    fixed |= {f"inequality {j}": g for j, g in enumerate(gs)}
+    sym = None if symmetry is None else checked_symmetry(n, symmetry, fixed)
     return DecreaseProblem(
         n, vp, vdp, marg, hs, gs, van, float(epsilon), sos_half_degree, free_degree, description, sym
     )

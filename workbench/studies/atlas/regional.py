@@ -26,7 +26,7 @@ import numpy as np
 from workbench.core.tolerances import LYAPUNOV_EPSILON
 from workbench.lyapunov import LinPoly, Polynomial, SOSProgram, monomials_up_to, polynomial_from_sx, validate
 from workbench.lyapunov.level_search import largest_certified_level
-from workbench.lyapunov.sign_symmetry import SignSymmetry, sign_symmetry
+from workbench.lyapunov.sign_symmetry import SignSymmetry, checked_symmetry
 from workbench.lyapunov.sos import newton_basis
 from workbench.studies.atlas.numbers import TORQUE_AXIS
 
@@ -204,9 +204,8 @@ def sos_region_of_attraction(
     t_solve = 0.0
     sym: SignSymmetry | None = None
     if half_turn_invariant(P):
-        sym = sign_symmetry(n, [AXIS_HALF_TURN])
-        for what, poly in (("V", vp), ("V'", vdp), ("the sphere", hp), ("e0", gp), ("the margin", marg)):
-            sym.check_invariant(poly, what)
+        fixed = {"V": vp, "V'": vdp, "the sphere": hp, "e0": gp, "the margin": marg}
+        sym = checked_symmetry(n, [AXIS_HALF_TURN], fixed)
 
     def sos_multiplier(prog: SOSProgram, name: str) -> LinPoly:
         basis = monomials_up_to(n, 1, 1)
